@@ -1,0 +1,2 @@
+families: [sparse, dense, unknown]
+seeds: 10

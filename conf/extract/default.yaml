@@ -1,0 +1,17 @@
+# Labels from laser + odometry (thesis 4.2, eq. 8-9).
+input_dir: data/bags
+distance: ${acquire.recording_distance}   # D of eq. 8
+positions: 16             # P
+spacing: linear           # linear (eq. 8) | dense_near
+ranges: 5                 # R
+span_deg: ${robot.camera.hfov_deg}        # angular span split into R ranges
+threshold: 1.0            # metres: a range is 1 when a beam reads <= threshold
+tolerance:
+  forward: 0.1            # |dx - d_k| <= forward
+  lateral: 0.15           # |dy| <= lateral
+  heading_deg: 10.0       # |dtheta| <= heading
+sync_tolerance_s: 0.06    # camera <-> scan/odometry nearest-in-time match
+image_width: 80
+image_height: 64
+val_fraction: 0.2
+preview_frames: 12

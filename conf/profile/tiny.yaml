@@ -1,0 +1,12 @@
+# @package _global_
+# Smallest run that exercises every stage (CI, integration test).
+acquire:
+  bags: 4
+  bags_per_world: 2
+  heldout:
+    bags: 2
+train:
+  epochs: 2
+  steps_per_epoch: 5
+drive:
+  seeds: 1

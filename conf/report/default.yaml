@@ -1,0 +1,1 @@
+title: Self-supervised camera obstacle avoidance

@@ -1,0 +1,44 @@
+# TIAGo-like base: diff drive, head camera (Xtion), base laser (Hokuyo-like), wheel odometry.
+name: tiago
+diameter: 0.54
+max_linear: 0.5         # m/s
+max_angular: 1.0        # rad/s
+camera:
+  width: 80
+  height: 64
+  hfov_deg: 58.0
+  height_m: 1.0
+  # A camera 1 m up with a vertical FOV of ~47 deg sees the floor from
+  # height / tan(pitch + vfov/2) ahead; pitch 20 deg puts that at ~1.0 m.
+  pitch_deg: 20.0
+  near: 0.05
+  far: 12.0
+  noise_std: 0.0        # per-pixel Gaussian noise, in 0..255 units
+  rate_hz: 10.0
+laser:
+  beams: 666
+  fov_deg: 220.0
+  range_min: 0.05
+  range_max: 10.0
+  height_m: 0.1
+  mount_yaw: 0.0        # rad; laser frame yaw in base frame (bags with /tf_static override it)
+  noise_std: 0.01       # m
+  rate_hz: 10.0
+odometry:
+  rate_hz: 20.0
+  # Drift: multiplicative noise on each step's travelled distance and rotation.
+  linear_noise: 0.01    # fraction of distance
+  angular_noise: 0.01   # fraction of rotation
+  yaw_drift: 0.002      # rad per metre travelled
+topics:
+  image: /xtion/rgb/image_raw
+  scan: /scan_raw
+  odom: /mobile_base_controller/odom
+  ground_truth: /ground_truth_odom
+  tf_static: /tf_static
+frames:
+  base: base_footprint
+  odom: odom
+  world: map
+  camera: xtion_rgb_optical_frame
+  laser: base_laser_link
