@@ -50,7 +50,10 @@ def load(overrides: Sequence[str] = (), params_file: Path = PARAMS_FILE) -> Dict
 
 def params_hash(cfg: DictConfig, keys: Sequence[str]) -> str:
     """Short content hash of the named parameter groups (dotted keys allowed)."""
-    selected = {key: OmegaConf.to_container(OmegaConf.select(cfg, key), resolve=True) for key in keys}
+    selected = {}
+    for key in keys:
+        value = OmegaConf.select(cfg, key)
+        selected[key] = OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
     canonical = json.dumps(selected, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()[:12]
 

@@ -1,0 +1,87 @@
+"""The acquire stage: planning, identical bags for any worker count, reuse, the manifest."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from pipeline import bagio
+from pipeline.acquire import acquire, plan, world_seed
+from pipeline.config import compose
+from pipeline.errors import ConfigError
+
+SMALL = ["profile=tiny", "acquire.bags=2", "acquire.bags_per_world=1", "acquire.heldout.bags=1",
+         "acquire.recording_distance=1.0"]
+
+
+def _bag_hashes(directory: Path) -> dict[str, str]:
+    return {path.name: bagio.content_hash(path) for path in bagio.find_bags(directory)}
+
+
+@pytest.fixture(scope="module")
+def one_worker_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    root = tmp_path_factory.mktemp("one")
+    metrics = acquire(compose([*SMALL, "acquire.workers=1"]), root / "bags", root / "report")
+    return root, metrics
+
+
+def test_plan_splits_bags_into_seeded_worlds() -> None:
+    jobs = plan(compose(["acquire.bags=25", "acquire.bags_per_world=10", "acquire.heldout.bags=3"]))
+    assert [(j.family, j.recordings) for j in jobs] == [
+        ("dense", 10), ("dense", 10), ("dense", 5), ("unknown", 3)]
+    assert len({j.world_seed for j in jobs}) == len(jobs)
+    assert jobs[0].world_seed == world_seed(7, "dense", 0)
+
+
+def test_plan_rejects_a_heldout_family_equal_to_the_training_family() -> None:
+    with pytest.raises(ConfigError, match="heldout"):
+        plan(compose(["world=unknown"]))
+
+
+def test_bag_names_carry_the_recording_parameters() -> None:
+    base = plan(compose())[0]
+    assert plan(compose(["acquire.bags=999", "acquire.workers=1"]))[0].params_hash == base.params_hash
+    assert plan(compose(["acquire.safe_d=0.6"]))[0].params_hash != base.params_hash
+
+
+def test_manifest_lists_every_bag_with_its_family(one_worker_run: tuple[Path, dict]) -> None:
+    root, metrics = one_worker_run
+    manifest = json.loads((root / "bags" / "manifest.json").read_text())
+    names = {entry["name"] for entry in manifest["bags"]}
+    assert names == set(_bag_hashes(root / "bags"))
+    assert [entry["family"] for entry in manifest["bags"]] == ["dense", "dense", "unknown"]
+    assert all(entry["frames"] > 0 and entry["collisions"] == 0 for entry in manifest["bags"])
+    assert metrics["bags"] == 3 and metrics["collisions"] == 0
+    for entry in manifest["bags"]:
+        assert bagio.read_metadata(root / "bags" / entry["name"])["family"] == entry["family"]
+
+
+def test_same_bags_for_one_and_two_workers(one_worker_run: tuple[Path, dict], tmp_path: Path) -> None:
+    root, _ = one_worker_run
+    acquire(compose([*SMALL, "acquire.workers=2"]), tmp_path / "bags", tmp_path / "report")
+    assert _bag_hashes(tmp_path / "bags") == _bag_hashes(root / "bags")
+
+
+def test_more_bags_reuse_the_recorded_ones_and_new_parameters_record_anew(tmp_path: Path) -> None:
+    bags = tmp_path / "bags"
+    acquire(compose([*SMALL, "acquire.workers=1"]), bags, tmp_path / "report")
+    first = _bag_hashes(bags)
+    stamps = {name: (bags / name).stat().st_mtime_ns for name in first}
+    grown = acquire(compose([*SMALL, "acquire.workers=1", "acquire.bags=3"]), bags, tmp_path / "report")
+    assert grown["bags_reused"] == 3 and grown["bags_recorded"] == 1
+    assert {name: (bags / name).stat().st_mtime_ns for name in first} == stamps
+    changed = acquire(compose([*SMALL, "acquire.workers=1", "acquire.safe_d=0.6"]), bags, tmp_path / "report")
+    assert changed["bags_reused"] == 0
+    assert set(_bag_hashes(bags)).isdisjoint(first)  # old-parameter bags are gone
+
+
+def test_leftover_partial_bags_are_cleaned(tmp_path: Path) -> None:
+    bags = tmp_path / "bags"
+    leftover = bags / f".dense-w000-r00-x{bagio.PARTIAL_SUFFIX}"
+    leftover.mkdir(parents=True)
+    (leftover / "half.mcap").write_bytes(b"\x89MCAP0\r\n")
+    acquire(compose([*SMALL, "acquire.workers=1", "acquire.bags=1", "acquire.heldout.bags=0"]),
+            bags, tmp_path / "report")
+    assert not leftover.exists()
