@@ -1,11 +1,13 @@
-# The pipeline. Each stage lists its own module (and the shared ones it imports) in deps and
-# only the parameter groups it reads in params, so a change re-runs exactly what it touches.
+# The pipeline. Each stage lists the modules that shape its outputs in deps (the CLI, config,
+# error and progress plumbing is left out: it changes no output) and only the parameter groups
+# it reads in params, so a change re-runs exactly the stages it touches.
 stages:
   acquire:
     cmd: python -m pipeline.acquire
     deps:
       - pipeline/acquire.py
       - pipeline/bagio.py
+      - pipeline/cdr.py
       - sim
     params:
       - seed
@@ -22,8 +24,12 @@ stages:
       - data/bags
       - pipeline/extract.py
       - pipeline/labels.py
+      - pipeline/sync.py
       - pipeline/bagio.py
+      - pipeline/cdr.py
+      - pipeline/mcapscan.py
       - pipeline/images.py
+      - pipeline/preview.py
       - pipeline/dataset.py
     params:
       - seed
@@ -38,10 +44,14 @@ stages:
     deps:
       - data/dataset.h5
       - pipeline/train.py
+      - pipeline/training.py
+      - pipeline/frames.py
       - pipeline/models.py
       - pipeline/model_io.py
       - pipeline/losses.py
       - pipeline/augment.py
+      - pipeline/lr_range.py
+      - pipeline/auc.py
       - pipeline/dataset.py
     params:
       - seed
@@ -56,7 +66,10 @@ stages:
       - data/dataset.h5
       - data/model
       - pipeline/evaluate.py
+      - pipeline/evaluate_figures.py
+      - pipeline/auc.py
       - pipeline/model_io.py
+      - pipeline/models.py
       - pipeline/dataset.py
     params:
       - seed
@@ -69,9 +82,17 @@ stages:
       - data/model
       - data/bags
       - pipeline/drive.py
+      - pipeline/oracle.py
+      - pipeline/prototype.py
+      - pipeline/video.py
+      - pipeline/labels.py
+      - pipeline/model_io.py
+      - pipeline/bagio.py
+      - pipeline/images.py
       - sim
     params:
       - seed
+      - world
       - robot
       - extract
       - controller
@@ -87,8 +108,14 @@ stages:
       - reports/evaluate
       - reports/drive
       - pipeline/report.py
+      - pipeline/report_sections.py
+      - pipeline/report_inputs.py
+      - pipeline/report_document.py
+      - pipeline/report_markdown.py
+      - pipeline/report_latex.py
+      - pipeline/report_monitoring.py
     params:
-      - report
+      - params.yaml:   # the report prints every parameter
     outs:
       - reports/report.md:
           cache: false
@@ -109,7 +136,7 @@ plots:
       title: Training vs validation loss
   - reports/evaluate/roc.csv:
       x: fpr
-      y: tpr
+      y: [tpr_d0_r2, tpr_d4_r0, tpr_d8_r2, tpr_d12_r4]
       title: ROC curves of selected cells
   - reports/evaluate/auc_heatmap.png
   - reports/extract/preview.png

@@ -4,6 +4,9 @@ world:
   obstacle_count:
   - 12
   - 18
+  wall_height: 1.5
+  min_gap: 1.0
+  shadows: true
   randomize:
     floor: true
     walls: true
@@ -37,7 +40,7 @@ robot:
     rate_hz: 20.0
     linear_noise: 0.01
     angular_noise: 0.01
-    yaw_drift: 0.002
+    yaw_drift: 0.001
   topics:
     image: /xtion/rgb/image_raw
     scan: /scan_raw
@@ -66,6 +69,11 @@ acquire:
   - 150.0
   speed: 0.5
   timeout_s: 40.0
+  turn_speed: 1.0
+  goal_tolerance: 0.02
+  heading_tolerance: 0.01
+  goal_slack: 0.2
+  stop_distance: 0.05
 extract:
   input_dir: data/bags
   distance: 3.0
@@ -86,27 +94,43 @@ extract:
 model:
   name: lenet
   conv_channels:
+  - 8
+  - 16
   - 32
   - 64
-  - 64
+  kernel_size: 3
   dense_units:
-  - 256
+  - 128
   dropout: 0.2
 train:
+  dataset: data/dataset.h5
+  model_dir: data/model
+  reports_dir: reports/train
   loss: bce
   lr: 0.0002
   batch_size: 64
   epochs: 12
   steps_per_epoch: 300
+  eval_batch_size: 512
   device: auto
   threads: 2
   select_on: val_loss
+  max_dataset_mib: 4096
   augment:
     flip: true
     color_gain: 0.15
     noise_std: 4.0
   lr_range_test: false
+  lr_range:
+    min_lr: 1.0e-06
+    max_lr: 0.1
+    steps: 150
 evaluate:
+  dataset: data/dataset.h5
+  model_dir: data/model
+  reports_dir: reports/evaluate
+  threads: 2
+  batch_size: 512
   bootstrap: 200
   roc_cells:
   - - 0
@@ -122,12 +146,80 @@ controller:
   name: v2
   rows: 8
   threshold: 0.5
+  max_detour_deg: 120.0
+  slow_speed: 0.3
+  near:
+  - 65.0
+  - 0.9
+  far:
+  - 35.0
+  - 1.6
+  wall_deg: 90.0
+  speed: 0.5
+  gain: 2.0
+  heading_gate_deg: 25.0
+  goal_tolerance: 0.3
 drive:
   families:
   - sparse
   - dense
   - unknown
   seeds: 10
+  workers: 0
+  model: data/model/model.ts
+  bags: data/bags
+  reports_dir: reports/drive
+  control_hz: 5.0
+  timeout_s: 150.0
+  max_collisions: 1
+  pair_every: 5
+  loop:
+    side: 3.5
+    waypoint_clearance: 0.8
+    gap: 1.5
+    distractors:
+      sparse:
+      - 0
+      - 1
+      dense:
+      - 3
+      - 5
+      unknown:
+      - 1
+      - 3
+  prototype:
+    empty_frames: 12
+    empty_limit: 0.5
+    distances:
+    - 1.2
+    - 1.6
+    - 2.0
+    - 2.4
+    - 2.8
+    - 3.2
+    - 3.6
+    pass_distance_fraction: 0.8
+    range_distances:
+    - 1.5
+    - 1.8
+    range_bearing_deg: 14.0
+    pass_auc: 0.75
+  video:
+    family: dense
+    fps: 10
+    frames: 300
+    height: 192
+    bag_frames: 240
 report:
   title: Self-supervised camera obstacle avoidance
+  checks:
+    bottleneck_share: 0.5
+    acquisition_efficiency: 0.7
+    unknown_fraction: 0.3
+    positive_rate:
+    - 0.02
+    - 0.5
+    trend_epochs: 3
+    overfit_rise: 0.05
+    underfit_drop: 0.05
 seed: 7

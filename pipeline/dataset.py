@@ -95,18 +95,94 @@ def write_dataset(
 ) -> None:
     """Write a dataset atomically (temporary name, then rename) after validating it."""
     _validate_arrays(path, images, labels, mask, bag_index, stamp, pose, meta)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    n = len(images)
-    with h5py.File(tmp, "w") as f:
-        chunk_frames = max(1, min(n, 256))
-        for name, data in (
-            ("images", images), ("labels", labels), ("mask", mask),
-            ("bag_index", bag_index), ("stamp", stamp), ("pose", pose),
-        ):
-            chunks = (chunk_frames, *data.shape[1:]) if n else None
-            f.create_dataset(name, data=data, chunks=chunks, compression="gzip" if n else None,
-                             compression_opts=4 if n else None, shuffle=bool(n))
+    with DatasetWriter(path, images.shape[1:3], meta.positions, meta.ranges) as writer:
+        writer.append(images, labels, mask, bag_index, stamp, pose)
+        writer.finish(meta)
+
+
+class DatasetWriter:
+    """Writes a dataset batch by batch (e.g. one bag at a time, so memory stays bounded) into a
+    temporary file; `finish(meta)` adds the attributes and renames it into place. Leaving the
+    `with` block without `finish` (an error) removes the temporary file."""
+
+    FLUSH_FRAMES = 2048  # batches are gathered to this many frames: one HDF5 write per field, not per bag
+
+    def __init__(self, path: Path, image_size: tuple[int, int], positions: int, ranges: int) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = self.path.with_name(f".{self.path.name}.tmp")
+        self._file = h5py.File(self._tmp, "w")
+        self._bags_seen = -1
+        height, width = image_size
+        self._layout: dict[str, tuple[tuple[int, ...], type]] = {
+            "images": ((height, width, 3), np.uint8), "labels": ((positions, ranges), np.uint8),
+            "mask": ((positions, ranges), np.bool_), "bag_index": ((), np.int32),
+            "stamp": ((), np.float64), "pose": ((3,), np.float64),
+        }
+        self._datasets: dict[str, h5py.Dataset] = {}
+        for name, (shape, dtype) in self._layout.items():
+            # Camera frames are stored raw: rendered or real images barely compress (ratio ~0.9 with
+            # sensor noise) and gzip would take longer than the rest of extraction, and train reads them.
+            compressed = name != "images"
+            self._datasets[name] = self._file.create_dataset(
+                name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=(256, *shape),
+                compression="gzip" if compressed else None, compression_opts=4 if compressed else None,
+                shuffle=compressed)
+        self._pending: dict[str, list[np.ndarray]] = {name: [] for name in self._layout}
+        self._pending_frames = 0
+
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, *_: object) -> None:
+        if self._file.id.valid:
+            self._file.close()
+        self._tmp.unlink(missing_ok=True)  # still there only when finish() was not reached
+
+    def append(self, images: np.ndarray, labels: np.ndarray, mask: np.ndarray, bag_index: np.ndarray,
+               stamp: np.ndarray, pose: np.ndarray) -> None:
+        """Add frames; shapes and dtypes are checked against the file's."""
+        batch = {"images": images, "labels": labels, "mask": mask, "bag_index": bag_index,
+                 "stamp": stamp, "pose": pose}
+        n = len(images)
+        for name, array in batch.items():
+            shape, dtype = self._layout[name]
+            if array.dtype != dtype or array.shape[1:] != shape or len(array) != n:
+                raise SchemaError(self.path, f"batch of {array.dtype.name} {array.shape} does not fit "
+                                  f"{np.dtype(dtype).name} (N, {', '.join(map(str, shape))}) with {n} rows",
+                                  field=name)
+        if np.any(labels > 1):
+            raise SchemaError(self.path, "labels must be 0 or 1", field="labels")
+        if n and bag_index.min() < 0:
+            raise SchemaError(self.path, "negative bag index", field="bag_index")
+        for name, array in batch.items():
+            self._pending[name].append(array)
+        self._pending_frames += n
+        if n:
+            self._bags_seen = max(self._bags_seen, int(bag_index.max()))
+        if self._pending_frames >= self.FLUSH_FRAMES:
+            self._flush()
+
+    def _flush(self) -> None:
+        for name, arrays in self._pending.items():
+            if arrays:
+                target = self._datasets[name]
+                start = target.shape[0]
+                target.resize(start + self._pending_frames, axis=0)
+                target[start:] = np.concatenate(arrays)
+                arrays.clear()
+        self._pending_frames = 0
+
+    def finish(self, meta: DatasetMeta) -> None:
+        """Write the attributes and move the file into place."""
+        self._flush()
+        f = self._file
+        if f["labels"].shape[1:] != (meta.positions, meta.ranges):
+            raise SchemaError(self.path, f"labels {f['labels'].shape[1:]} but meta has "
+                              f"{meta.positions} distances and {meta.ranges} ranges", field="labels")
+        _validate_meta(self.path, meta)
+        if self._bags_seen >= len(meta.bag_names):
+            raise SchemaError(self.path, f"bag index outside 0..{len(meta.bag_names) - 1}", field="bag_index")
         f.attrs["schema_version"] = SCHEMA_VERSION
         f.attrs["distances"] = np.asarray(meta.distances, dtype=np.float64)
         f.attrs["range_edges"] = np.asarray(meta.range_edges, dtype=np.float64)
@@ -117,7 +193,8 @@ def write_dataset(
             f.attrs[key] = np.array(getattr(meta, key), dtype=h5py.string_dtype())
         for key, value in meta.extra.items():
             f.attrs[f"extra_{key}"] = value
-    tmp.replace(path)
+        f.close()
+        self._tmp.replace(self.path)
 
 
 def read_dataset(path: Path) -> Dataset:
@@ -195,14 +272,19 @@ def _validate_arrays(
                               f"{actual[name].shape}", field=name)
     if pose.shape[1:] != (3,):
         raise SchemaError(path, f"expected (N, 3), found {pose.shape}", field="pose")
+    _validate_meta(path, meta)
+    n_bags = len(meta.bag_names)
+    if n and (bag_index.min() < 0 or bag_index.max() >= n_bags):
+        raise SchemaError(path, f"bag index outside 0..{n_bags - 1}", field="bag_index")
+    if np.any(labels > 1):
+        raise SchemaError(path, "labels must be 0 or 1", field="labels")
+
+
+def _validate_meta(path: Path, meta: DatasetMeta) -> None:
     n_bags = len(meta.bag_names)
     for key in ("bag_hashes", "bag_families", "bag_splits"):
         if len(getattr(meta, key)) != n_bags:
             raise SchemaError(path, f"{len(getattr(meta, key))} entries for {n_bags} bags", field=key)
-    if n and (bag_index.min() < 0 or bag_index.max() >= n_bags):
-        raise SchemaError(path, f"bag index outside 0..{n_bags - 1}", field="bag_index")
     unknown_splits = set(meta.bag_splits) - set(SPLITS)
     if unknown_splits:
         raise SchemaError(path, f"unknown splits {sorted(unknown_splits)}", field="bag_splits")
-    if np.any(labels > 1):
-        raise SchemaError(path, "labels must be 0 or 1", field="labels")

@@ -25,7 +25,8 @@ def test_every_profile_composes(profile: str) -> None:
 def test_tiny_profile_shrinks_the_run() -> None:
     tiny, default = config.compose(["profile=tiny"]), config.compose()
     assert tiny.acquire.bags < default.acquire.bags
-    assert tiny.train.epochs * tiny.train.steps_per_epoch < default.train.epochs * default.train.steps_per_epoch
+    steps = [cfg.train.epochs * cfg.train.steps_per_epoch for cfg in (tiny, default)]
+    assert steps[0] < steps[1]
 
 
 def test_thesis_profile_has_the_final_batch_label_grid() -> None:
@@ -59,5 +60,6 @@ def test_params_hash_depends_only_on_named_groups() -> None:
     base = config.compose()
     other_lr = config.compose(["train.lr=0.001"])
     other_world = config.compose(["world=sparse"])
-    assert config.params_hash(base, ["world", "acquire"]) == config.params_hash(other_lr, ["world", "acquire"])
-    assert config.params_hash(base, ["world", "acquire"]) != config.params_hash(other_world, ["world", "acquire"])
+    groups = ["seed", "world", "acquire"]
+    assert config.params_hash(base, groups) == config.params_hash(other_lr, groups)
+    assert config.params_hash(base, groups) != config.params_hash(other_world, groups)

@@ -12,3 +12,8 @@ empty_every: 5            # n: every n recordings, one empty run (state 6)
 turn_deg: [60.0, 150.0]   # state 5 turn-away angle, drawn uniformly, side at random
 speed: 0.5                # m/s while recording
 timeout_s: 40.0           # per-state timeout, simulated seconds
+turn_speed: 1.0           # rad/s while searching (states 0, 6) and turning (3, 5)
+goal_tolerance: 0.02      # m: P_s reached (state 2)
+heading_tolerance: 0.01   # rad: facing the run, turn done (states 3, 5)
+goal_slack: 0.2           # m: state 3 drops a goal whose re-measured P_g is further than this from D
+stop_distance: 0.05       # m: state 4 aborts if anything comes this close to the front (< safe_d - radius)

@@ -1,2 +1,33 @@
+# Closed-loop avoidance (thesis 4.5) on waypoint loops, and the simulation prototype tests (4.4.3).
 families: [sparse, dense, unknown]
-seeds: 10
+seeds: 10                 # loops per family, each driven by camera, oracle and blind
+workers: 0                # episode processes; 0 = one per core (results do not depend on it)
+model: data/model/model.ts   # the TorchScript export of the train stage
+bags: data/bags              # recorded bags, for bag_predictions.mp4
+reports_dir: reports/drive
+control_hz: 5.0           # control steps per simulated second (one camera frame each)
+timeout_s: 150.0          # simulated seconds for one lap
+max_collisions: 1         # an episode ends at its first collision: success means none
+pair_every: 5             # camera steps between (prediction, laser grid) pairs for the unknown test
+loop:                     # thesis Fig. 15: four waypoints, obstacles on the path
+  side: 3.5               # m, side of the square loop
+  waypoint_clearance: 0.8 # m from any obstacle to a waypoint
+  gap: 1.5                # m kept between obstacles, and from distractors to the straight legs
+  distractors:            # extra obstacles beside the loop (inclusive range) per family
+    sparse: [0, 1]
+    dense: [3, 5]
+    unknown: [1, 3]
+prototype:
+  empty_frames: 12        # views of an empty arena
+  empty_limit: 0.5        # 95 % of empty views must stay below this in every cell
+  distances: [1.2, 1.6, 2.0, 2.4, 2.8, 3.2, 3.6]   # m, post surface straight ahead
+  pass_distance_fraction: 0.8                      # share of distances within two rows
+  range_distances: [1.5, 1.8]                      # m, post left / centre / right
+  range_bearing_deg: 14.0                          # left/right posts: within the labels' reach
+  pass_auc: 0.75          # unknown family: pooled-cell AUC vs the laser grid
+video:
+  family: dense           # the camera episode shown in drive.mp4 (its first seed)
+  fps: 10
+  frames: 300             # at most, evenly subsampled
+  height: 192             # px per panel (frames upscaled)
+  bag_frames: 240         # bag_predictions.mp4: frames from the first bags

@@ -1,5 +1,8 @@
-# LeNet-style CNN of thesis 4.3 / Fig. 10.
+# LeNet-style CNN of thesis 4.3 / Fig. 10: conv-ReLU-maxpool blocks, one dense layer, P*R sigmoid outputs.
+# Sized for 2 CPU threads: 12 x 300 batches of 64 in about 4 minutes (bench/train measures it);
+# the first block runs at full resolution, so its channel count dominates the cost.
 name: lenet
-conv_channels: [32, 64, 64]
-dense_units: [256]
+conv_channels: [8, 16, 32, 64]
+kernel_size: 3
+dense_units: [128]
 dropout: 0.2

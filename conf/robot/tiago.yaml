@@ -8,8 +8,9 @@ camera:
   height: 64
   hfov_deg: 58.0
   height_m: 1.0
-  # A camera 1 m up with a vertical FOV of ~47 deg sees the floor from
-  # height / tan(pitch + vfov/2) ahead; pitch 20 deg puts that at ~1.0 m.
+  # 80x64 with hfov 58 deg gives vfov 47.8 deg. 1 m up and pitched 20 deg down, the bottom row
+  # meets the floor at height / tan(pitch + vfov/2) = 1.04 m; the top row looks 3.9 deg above
+  # the horizon, so the floor from ~1 m to the far walls (beyond 4 m) is in view.
   pitch_deg: 20.0
   near: 0.05
   far: 12.0
@@ -29,7 +30,7 @@ odometry:
   # Drift: multiplicative noise on each step's travelled distance and rotation.
   linear_noise: 0.01    # fraction of distance
   angular_noise: 0.01   # fraction of rotation
-  yaw_drift: 0.002      # rad per metre travelled
+  yaw_drift: 0.001      # rad per metre travelled (true path bends 0.8 cm off line over 4 m)
 topics:
   image: /xtion/rgb/image_raw
   scan: /scan_raw

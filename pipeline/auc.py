@@ -1,0 +1,102 @@
+"""ROC AUC per (distance, range) cell over known labels, and frame-bootstrap intervals of its means
+(thesis 4.4.1). A cell with one class or no known label has no AUC: NaN, never 0.5."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.metrics import roc_auc_score
+
+
+@dataclass
+class CellAUC:
+    """AUC (P, R) with NaN where undefined, and the known positive / negative counts behind each cell."""
+
+    auc: np.ndarray
+    n_pos: np.ndarray
+    n_neg: np.ndarray
+
+    @property
+    def nan_cells(self) -> list[tuple[int, int]]:
+        return [(int(p), int(r)) for p, r in np.argwhere(np.isnan(self.auc))]
+
+
+def cell_auc(scores: np.ndarray, labels: np.ndarray, mask: np.ndarray) -> CellAUC:
+    """sklearn's roc_auc_score per cell of (N, P, R) scores, using only the frames whose label is known."""
+    _, positions, ranges = scores.shape
+    auc = np.full((positions, ranges), np.nan)
+    known_pos = (mask & (labels == 1)).sum(axis=0)
+    known_neg = (mask & (labels == 0)).sum(axis=0)
+    for p in range(positions):
+        for r in range(ranges):
+            if known_pos[p, r] and known_neg[p, r]:
+                known = mask[:, p, r]
+                auc[p, r] = roc_auc_score(labels[known, p, r], scores[known, p, r])
+    return CellAUC(auc=auc, n_pos=known_pos, n_neg=known_neg)
+
+
+def weighted_auc(scores: np.ndarray, positive: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """AUC of one cell under B weightings of its n frames at once (Mann-Whitney with tied scores
+    counting half): scores (n,), positive (n,) bool, weights (B, n) -> (B,), NaN where a class is empty.
+
+    With unit weights this is roc_auc_score; with bootstrap counts it is the AUC of the resample.
+    """
+    order = np.argsort(scores, kind="stable")
+    sorted_scores, pos = scores[order], positive[order]
+    w = weights[:, order].astype(np.float64)
+    tie_starts = np.flatnonzero(np.r_[True, sorted_scores[1:] != sorted_scores[:-1]])
+    w_pos = np.add.reduceat(w * pos, tie_starts, axis=1)
+    w_neg = np.add.reduceat(w * ~pos, tie_starts, axis=1)
+    neg_below = np.cumsum(w_neg, axis=1) - w_neg
+    pairs = w_pos.sum(axis=1) * w_neg.sum(axis=1)
+    wins = (w_pos * (neg_below + 0.5 * w_neg)).sum(axis=1)
+    return np.divide(wins, pairs, out=np.full(len(w), np.nan), where=pairs > 0)
+
+
+def bootstrap_auc(scores: np.ndarray, labels: np.ndarray, mask: np.ndarray, reps: int,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Per-cell AUC (reps, P, R) of `reps` resamples of the frames (with replacement), the same
+    resample for every cell so that means over cells stay paired."""
+    n, positions, ranges = scores.shape
+    counts = rng.multinomial(n, np.full(n, 1.0 / n), size=reps)
+    out = np.full((reps, positions, ranges), np.nan)
+    for p in range(positions):
+        for r in range(ranges):
+            known = mask[:, p, r]
+            if known.any():
+                out[:, p, r] = weighted_auc(scores[known, p, r], labels[known, p, r] == 1, counts[:, known])
+    return out
+
+
+@dataclass
+class AUCSummary:
+    """Means of the cell AUCs (overall, per range, per distance) with 95 % bootstrap intervals."""
+
+    mean: float
+    per_range: np.ndarray
+    per_distance: np.ndarray
+    mean_ci: np.ndarray
+    per_range_ci: np.ndarray
+    per_distance_ci: np.ndarray
+
+
+def summarize(cells: CellAUC, boot: np.ndarray) -> AUCSummary:
+    """nanmean over cells of the point estimates; 2.5/97.5 percentiles of the same means over resamples."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices are legitimate: they stay NaN
+        return AUCSummary(
+            mean=float(np.nanmean(cells.auc)),
+            per_range=np.nanmean(cells.auc, axis=0),
+            per_distance=np.nanmean(cells.auc, axis=1),
+            mean_ci=np.nanpercentile(np.nanmean(boot, axis=(1, 2)), [2.5, 97.5]),
+            per_range_ci=np.nanpercentile(np.nanmean(boot, axis=1), [2.5, 97.5], axis=0).T,
+            per_distance_ci=np.nanpercentile(np.nanmean(boot, axis=2), [2.5, 97.5], axis=0).T,
+        )
+
+
+def mean_auc(scores: np.ndarray, labels: np.ndarray, mask: np.ndarray) -> float:
+    """nanmean of the per-cell AUC; NaN when no cell has both classes."""
+    auc = cell_auc(scores, labels, mask).auc
+    return float(np.nanmean(auc)) if np.isfinite(auc).any() else float("nan")

@@ -1,0 +1,362 @@
+"""The drive stage (thesis 4.4.3-4.5): the exported model as the only obstacle sensor of the avoidance
+controller on waypoint loops of every family, against the laser oracle (upper bound) and a blind
+controller (lower bound); the simulation prototype tests; the drive and bag prediction videos.
+
+Reads `drive.model` (`data/model/model.ts`) and `drive.bags` (`data/bags/`); writes `drive.reports_dir`
+(`reports/drive/`: `metrics.json`, `table.csv`, `prototype.json`, `drive.mp4`, `bag_predictions.mp4`).
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import multiprocessing as mp
+import os
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline import prototype
+from pipeline.bagio import FrameNames, TopicNames, find_bags
+from pipeline.cli import run_stage
+from pipeline.errors import ConfigError, InputFileError
+from pipeline.images import resize_to_model
+from pipeline.model_io import ExportedModel, load_export
+from pipeline.monitor import StageMonitor, write_json
+from pipeline.oracle import laser_grid
+from pipeline.progress import progress
+from pipeline.video import write_bag_video, write_drive_video
+from sim.controllers import Controller, make_controller
+from sim.episode import EpisodeResult, Limits, run_episode
+from sim.params import FAMILIES, RobotParams, WorldSpec
+from sim.scenarios import LoopParams, Scenario, make_scenario
+from sim.simulator import Simulator
+
+ARMS = ("camera", "oracle", "blind")  # the model; the laser grid (upper bound); no sensor (lower bound)
+PROTOTYPE_KINDS = ("empty", "distances", "ranges")
+WARMUP_CALLS = 3
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    family: str
+    seed: int
+    arm: str
+    record: bool = False  # keep frames for drive.mp4
+
+
+@dataclass(frozen=True)
+class PrototypeJob:
+    kind: str
+
+
+@dataclass
+class EpisodeOutcome:
+    job: EpisodeJob
+    result: EpisodeResult
+    loop_length: float
+    pairs: tuple[np.ndarray, np.ndarray] | None = None  # camera arm: (predictions, laser grids)
+    frames: list[tuple[np.ndarray, np.ndarray, tuple[float, float, float]]] = field(default_factory=list)
+    obstacles: list[tuple[tuple[float, float], float]] = field(default_factory=list)
+    waypoints: tuple[tuple[float, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class Context:
+    """Everything a worker needs, as plain picklable values."""
+
+    model_path: Path
+    robot: RobotParams
+    world: WorldSpec
+    loops: dict[str, LoopParams]  # per family: the distractor count differs
+    limits: Limits
+    controller: dict[str, Any]
+    threshold: float
+    pair_every: int
+    prototype: dict[str, Any]
+    seed: int
+
+
+_context: Context | None = None
+_model: ExportedModel | None = None
+
+
+def _init_worker(context: Context) -> None:
+    """Load the export once per process; one thread, as the latency target is per core."""
+    import torch
+
+    global _context, _model
+    torch.set_num_threads(1)
+    _context, _model = context, load_export(context.model_path)
+    height, width = _model.image_size
+    for _ in range(WARMUP_CALLS):  # TorchScript optimizes on the first calls: keep that out of the latency
+        _model.predict(np.zeros((height, width, 3), np.uint8))
+
+
+def predict(rgb: np.ndarray) -> np.ndarray:
+    """(P, R) probabilities of one camera frame."""
+    height, width = _model.image_size
+    return _model.predict(resize_to_model(rgb, width, height))
+
+
+def grid_geometry(context: Context) -> prototype.GridGeometry:
+    return prototype.GridGeometry(_model.distances, _model.range_edges, context.threshold,
+                                  context.robot.radius, context.robot.laser.mount_yaw)
+
+
+def oracle_grid(scan: Any) -> np.ndarray:
+    geometry = grid_geometry(_context)
+    return laser_grid(scan, geometry.distances, geometry.range_edges, geometry.threshold,
+                      geometry.robot_radius, geometry.mount_yaw)
+
+
+def scenario_of(job: EpisodeJob, context: Context) -> Scenario:
+    return make_scenario(job.family, job.seed, context.world, context.loops[job.family])
+
+
+def controller_for(arm: str, context: Context) -> Controller:
+    params = {**context.controller, "name": "blind"} if arm == "blind" else context.controller
+    half_fov = math.radians(context.robot.camera.hfov_deg) / 2
+    return make_controller(params, context.robot.max_linear, context.robot.max_angular, half_fov)
+
+
+def run_job(job: EpisodeJob | PrototypeJob) -> EpisodeOutcome | tuple[str, np.ndarray, np.ndarray]:
+    """One episode, or one prototype test's (predictions, laser grids)."""
+    context = _context
+    if isinstance(job, PrototypeJob):
+        return job.kind, *_prototype_frames(job.kind, context)
+    scenario = scenario_of(job, context)
+    frames: list[tuple[np.ndarray, np.ndarray, tuple[float, float, float]]] = []
+    predictions: list[np.ndarray] = []
+    truths: list[np.ndarray] = []
+    steps = itertools.count()
+    with Simulator(scenario.world(context.world), context.robot, scenario.seed, start=scenario.start,
+                   extra_obstacles=scenario.obstacles) as sim:
+        if job.arm == "camera":
+            def observe(s: Simulator) -> np.ndarray:
+                return s.camera().rgb
+
+            def on_step(s: Simulator, rgb: np.ndarray, grid: np.ndarray, _: Any) -> None:
+                if next(steps) % context.pair_every == 0:
+                    predictions.append(grid)
+                    truths.append(oracle_grid(s.scan()))
+                if job.record:
+                    pose = s.ground_truth().pose
+                    frames.append((rgb, grid, (pose.x, pose.y, pose.yaw)))
+
+            result = run_episode(sim, scenario.goals, controller_for("camera", context), observe, predict,
+                                 context.limits, context.robot.radius, on_step)
+        elif job.arm == "oracle":
+            result = run_episode(sim, scenario.goals, controller_for("oracle", context), Simulator.scan,
+                                 oracle_grid, context.limits, context.robot.radius)
+        else:
+            result = run_episode(sim, scenario.goals, controller_for("blind", context), lambda s: None,
+                                 lambda _: None, context.limits, context.robot.radius)
+        obstacles = [((o.x, o.y), o.radius) for o in sim.world.obstacles]
+    pairs = (np.array(predictions), np.array(truths)) if predictions else None
+    if not job.record:
+        result.trajectory = []
+    return EpisodeOutcome(job, result, scenario.loop_length, pairs, frames, obstacles if job.record else [],
+                          scenario.waypoints)
+
+
+def _prototype_frames(kind: str, context: Context) -> tuple[np.ndarray, np.ndarray]:
+    cfg = context.prototype
+    if kind == "empty":
+        scenes = prototype.empty_scenes(int(cfg["empty_frames"]), np.random.default_rng([context.seed, 4431]))
+    elif kind == "distances":
+        scenes = prototype.distance_scenes(list(cfg["distances"]))
+    else:
+        scenes = prototype.range_scenes(list(cfg["range_distances"]), float(cfg["range_bearing_deg"]))
+    geometry = grid_geometry(context)
+    seen = [prototype.observe(scene, context.world, context.robot, context.seed + k, predict, geometry)
+            for k, scene in enumerate(scenes)]
+    return np.array([s[0] for s in seen]), np.array([s[1] for s in seen])
+
+
+def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
+    """Every episode (family x seed x arm) and prototype test, slowest first so workers end together."""
+    families = list(cfg.drive.families)
+    unknown = sorted(set(families) - set(FAMILIES))
+    if unknown:
+        raise ConfigError(f"drive.families: unknown families {unknown}; known: {list(FAMILIES)}")
+    seeds = int(cfg.drive.seeds)
+    if seeds < 1:
+        raise ConfigError(f"drive.seeds must be >= 1, got {seeds}")
+    video_family = cfg.drive.video.family if cfg.drive.video.family in families else families[0]
+    episodes = [EpisodeJob(family, 1000 * int(cfg.seed) + k, arm,
+                           record=arm == "camera" and family == video_family and k == 0)
+                for arm in ARMS for family in families for k in range(seeds)]
+    return [*episodes[: 2 * len(families) * seeds], *(PrototypeJob(kind) for kind in PROTOTYPE_KINDS),
+            *episodes[2 * len(families) * seeds:]]
+
+
+def make_context(cfg: DictConfig, model_path: Path) -> Context:
+    drive = cfg.drive
+    controller = OmegaConf.to_container(cfg.controller, resolve=True)
+    distractors = OmegaConf.to_container(drive.loop.distractors, resolve=True)
+    loops = {family: LoopParams(float(drive.loop.side), float(drive.loop.waypoint_clearance),
+                                float(drive.loop.gap), tuple(distractors.get(family, [0, 0])),
+                                float(cfg.robot.diameter) / 2)
+             for family in FAMILIES}
+    return Context(
+        model_path=model_path,
+        robot=RobotParams.from_dict(cfg.robot),
+        world=WorldSpec.from_dict(cfg.world, int(cfg.seed)),
+        loops=loops,
+        limits=Limits(1.0 / float(drive.control_hz), float(drive.timeout_s), int(drive.max_collisions),
+                      float(controller["goal_tolerance"])),
+        controller=controller,
+        threshold=float(cfg.extract.threshold),
+        pair_every=int(drive.pair_every),
+        prototype=OmegaConf.to_container(drive.prototype, resolve=True),
+        seed=int(cfg.seed),
+    )
+
+
+def run_jobs(jobs: list[EpisodeJob | PrototypeJob], context: Context, workers: int) -> Iterator[Any]:
+    """Results in plan order (so identical for any worker count), with a bar of jobs, rate and ETA."""
+    if workers == 1 or len(jobs) <= 1:
+        _init_worker(context)
+        yield from progress(map(run_job, jobs), total=len(jobs), desc="drive", unit="episode")
+        return
+    # fork: the parent holds no PyBullet client and has run no torch op, so forking is safe and cheap.
+    with mp.get_context("fork").Pool(min(workers, len(jobs)), _init_worker, (context,)) as pool:
+        yield from progress(pool.imap(run_job, jobs), total=len(jobs), desc="drive", unit="episode")
+
+
+def summarize(outcomes: list[EpisodeOutcome], families: list[str]
+              ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """DVC metrics `<arm>_<figure>_<family>` (+ `<arm>_success_rate` over all) and the table rows."""
+    metrics: dict[str, Any] = {}
+    rows = []
+    for arm in ARMS:
+        for family in [*families, "all"]:
+            group = [o for o in outcomes if o.job.arm == arm and family in (o.job.family, "all")]
+            if not group:
+                continue
+            done = [o for o in group if o.result.success]
+            row = {
+                "arm": arm, "family": family, "episodes": len(group),
+                "success_rate": float(np.mean([o.result.success for o in group])),
+                "collisions": int(sum(o.result.collisions for o in group)),
+                "waypoints_reached": float(np.mean([o.result.waypoints_reached / o.result.waypoints
+                                                    for o in group])),
+                "time_s": float(np.mean([o.result.time_s for o in done])) if done else float("nan"),
+                "path_over_shortest": (float(np.mean([o.result.path_length / o.loop_length for o in done]))
+                                       if done else float("nan")),
+                "min_clearance_m": float(min(o.result.min_clearance for o in group)),
+                "timeouts": int(sum(o.result.timed_out for o in group)),
+            }
+            rows.append(row)
+            suffix = "" if family == "all" else f"_{family}"
+            for key in ("success_rate", "collisions", "waypoints_reached", "time_s", "path_over_shortest",
+                        "min_clearance_m"):
+                value = row[key]
+                metrics[f"{arm}_{key}{suffix}"] = round(value, 4) if isinstance(value, float) else value
+    camera = [o.result for o in outcomes if o.job.arm == "camera"]
+    for name, clock in (("control_step_ms", "step_ms"), ("control_step_cpu_ms", "step_cpu_ms")):
+        steps = np.concatenate([getattr(result, clock) for result in camera] or [np.zeros(0)])
+        if len(steps):
+            metrics[f"{name}_mean"] = round(float(steps.mean()), 3)
+            metrics[f"{name}_p95"] = round(float(np.percentile(steps, 95)), 3)
+            metrics[f"{name}_max"] = round(float(steps.max()), 3)
+            metrics["control_steps"] = len(steps)
+    return metrics, rows
+
+
+def write_table(path: Path, rows: list[dict[str, Any]]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("w", newline="", encoding="utf-8") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()})
+    tmp.replace(path)
+
+
+def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: list[EpisodeOutcome],
+                    cfg: DictConfig, threshold: float) -> dict[str, Any]:
+    """The four tests of thesis 4.4.3 by name, each with its numbers and pass/fail."""
+    proto = cfg.drive.prototype
+    pairs: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for family in cfg.drive.families:
+        got = [o.pairs for o in outcomes if o.job.arm == "camera" and o.job.family == family and o.pairs]
+        if got:
+            pairs[family] = (np.concatenate([g[0] for g in got]), np.concatenate([g[1] for g in got]))
+    empty_predictions, _ = frames["empty"]
+    distance_predictions, distance_truths = frames["distances"]
+    range_predictions, range_truths = frames["ranges"]
+    scenes = prototype.range_scenes(list(proto.range_distances), float(proto.range_bearing_deg))
+    return {
+        "unknown_obstacles": prototype.score_unknown(pairs, "unknown", float(proto.pass_auc)),
+        "empty_areas": prototype.score_empty(empty_predictions, float(proto.empty_limit)),
+        "correct_distances": prototype.score_distances(distance_predictions, distance_truths,
+                                                       list(proto.distances), threshold,
+                                                       float(proto.pass_distance_fraction)),
+        "correct_ranges": prototype.score_ranges(range_predictions, range_truths, scenes),
+    }
+
+
+def run(cfg: DictConfig) -> None:
+    out = Path(cfg.drive.reports_dir)
+    model_path = Path(cfg.drive.model)
+    model = load_export(model_path)  # fail here, clearly, before any worker starts
+    bags = find_bags(Path(cfg.drive.bags))
+    if not bags:
+        raise InputFileError(cfg.drive.bags, "no bags for bag_predictions.mp4; run the acquire stage first")
+    if cfg.controller.name not in ("v1", "v2", "visbug"):
+        raise ConfigError(f"controller.name: unknown controller {cfg.controller.name!r}; "
+                          "expected v1, v2 or visbug")
+    context = make_context(cfg, model_path)
+    jobs = plan(cfg)
+    workers = int(cfg.drive.workers) or os.cpu_count() or 1
+    with StageMonitor("drive") as monitor:
+        results = list(run_jobs(jobs, context, workers))
+        outcomes = [r for r in results if isinstance(r, EpisodeOutcome)]
+        frames = {r[0]: (r[1], r[2]) for r in results if isinstance(r, tuple)}
+        metrics, rows = summarize(outcomes, list(cfg.drive.families))
+        tests = score_prototype(frames, outcomes, cfg, float(cfg.controller.threshold))
+        video = cfg.drive.video
+        recorded = next(o for o in outcomes if o.job.record)
+        label = f"{recorded.job.family} seed {recorded.job.seed}: {cfg.controller.name}"
+        video_frames = write_drive_video(out / "drive.mp4", recorded.frames, recorded.obstacles,
+                                         recorded.waypoints, label, float(video.fps), int(video.frames),
+                                         int(video.height))
+        video_frames += write_bag_video(out / "bag_predictions.mp4", bags, model,
+                                        TopicNames.from_cfg(cfg.robot.topics),
+                                        FrameNames.from_cfg(cfg.robot.frames), float(video.fps),
+                                        int(video.bag_frames), int(video.height))
+        monitor.record(len(outcomes), "episodes")
+    write_table(out / "table.csv", rows)
+    write_json(out / "prototype.json", tests)
+    passed = sum(bool(test["passed"]) for test in tests.values())
+    metrics.update({
+        "controller": str(cfg.controller.name),
+        "episodes": len(outcomes),
+        "workers": min(workers, len(jobs)),
+        "video_frames": video_frames,
+        "prototype_passed": passed,
+        "prototype_total": len(tests),
+        **{f"prototype_{name}_passed": bool(test["passed"]) for name, test in tests.items()},
+        "stage": monitor.summary(),
+    })
+    write_json(out / "metrics.json", metrics)
+    if metrics.get("blind_success_rate", 0.0) > 0:  # such a loop has a free straight leg: it tests nothing
+        print("drive: warning: the blind controller closed a loop; check drive.loop", file=sys.stderr)
+    print(f"drive: {cfg.controller.name}: camera {metrics.get('camera_success_rate', 0):.2f}, oracle "
+          f"{metrics.get('oracle_success_rate', 0):.2f}, blind {metrics.get('blind_success_rate', 0):.2f} "
+          f"success; control step {metrics.get('control_step_ms_mean', float('nan')):.2f} ms mean "
+          f"({metrics.get('control_step_cpu_ms_mean', float('nan')):.2f} ms CPU); "
+          f"prototype {passed}/{len(tests)} passed")
+
+
+if __name__ == "__main__":
+    run_stage("drive", run)

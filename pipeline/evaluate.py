@@ -1,0 +1,179 @@
+"""Stage `evaluate`: ROC AUC per (distance, range) cell of the TorchScript export (what `drive` runs) on
+the val split and on the held-out `unknown` family of the test split, with bootstrap intervals
+(thesis 4.4.1, Fig. 14). The test AUC is reported on its own and feeds no selection."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig
+from sklearn.metrics import roc_curve
+
+from pipeline.auc import AUCSummary, CellAUC, bootstrap_auc, cell_auc, summarize
+from pipeline.cli import run_stage
+from pipeline.dataset import Dataset, read_dataset
+from pipeline.errors import ConfigError, NoUsableInputError, SchemaError
+from pipeline.evaluate_figures import plot_auc_heatmaps, plot_predictions, plot_roc
+from pipeline.model_io import EXPORT_FILE, ExportedModel, load_export
+from pipeline.monitor import StageMonitor, write_json
+
+SPLIT_NAMES = {"val": "val", "test": "test_unknown"}  # dataset split -> name in metrics and figures
+ROC_GRID = np.linspace(0.0, 1.0, 101)                 # common FPR axis of roc.csv, one TPR column per cell
+
+
+@dataclass
+class SplitResult:
+    """Predictions of one split and the AUC figures derived from them."""
+
+    indices: np.ndarray
+    probs: np.ndarray
+    cells: CellAUC
+    summary: AUCSummary
+
+
+def run(cfg: DictConfig) -> None:
+    ecfg = cfg.evaluate
+    torch.set_num_threads(int(ecfg.threads))
+    reports = Path(ecfg.reports_dir)
+    rng = np.random.default_rng(int(cfg.seed))
+    with StageMonitor("evaluate") as monitor:
+        dataset = read_dataset(Path(ecfg.dataset))
+        export_path = Path(ecfg.model_dir) / EXPORT_FILE
+        export = load_export(export_path)
+        check_compatible(export, dataset, export_path)
+        results: dict[str, SplitResult] = {}
+        for split in SPLIT_NAMES:
+            indices = dataset.split_indices(split)
+            if len(indices) == 0:
+                continue
+            probs = predict(export, dataset.images[indices], int(ecfg.batch_size))
+            labels, mask = dataset.labels[indices], dataset.mask[indices]
+            cells = cell_auc(probs, labels, mask)
+            boot = bootstrap_auc(probs, labels, mask, int(ecfg.bootstrap), rng)
+            results[split] = SplitResult(indices, probs, cells, summarize(cells, boot))
+        if "val" not in results:
+            raise NoUsableInputError(f"{ecfg.dataset}: no val frames to evaluate on")
+        reports.mkdir(parents=True, exist_ok=True)
+        write_auc_csv(reports / "auc.csv", results, dataset)
+        plot_auc_heatmaps(reports / "auc_heatmap.png",
+                          {SPLIT_NAMES[s]: r.cells.auc for s, r in results.items()},
+                          dataset.meta.distances, dataset.meta.range_edges)
+        write_roc(reports, results["val"], dataset, [tuple(c) for c in ecfg.roc_cells])
+        write_predictions(reports / "predictions.png", results["val"], dataset, int(ecfg.sample_frames), rng)
+        monitor.record(sum(len(r.indices) for r in results.values()), "frames")
+    write_json(reports / "metrics.json", evaluation_metrics(results, dataset, int(ecfg.bootstrap), monitor))
+
+
+def check_compatible(export: ExportedModel, dataset: Dataset, export_path: Path) -> None:
+    """The export must predict the dataset's label grid from frames of the dataset's size."""
+    meta = dataset.meta
+    if export.positions != meta.positions or export.ranges != meta.ranges:
+        raise SchemaError(export_path, f"predicts {export.positions}x{export.ranges} cells, the dataset has "
+                          f"{meta.positions}x{meta.ranges}; re-run train", field="positions")
+    if not (np.allclose(export.distances, meta.distances)
+            and np.allclose(export.range_edges, meta.range_edges)):
+        raise SchemaError(export_path, "distances/range_edges differ from the dataset's; re-run train",
+                          field="distances")
+    if tuple(dataset.images.shape[1:3]) != export.image_size:
+        raise SchemaError(export_path, f"expects {export.image_size} images, the dataset has "
+                          f"{dataset.images.shape[1:3]}; re-run train", field="image_size")
+
+
+def predict(export: ExportedModel, images: np.ndarray, batch_size: int) -> np.ndarray:
+    """Probabilities (N, P, R) of uint8 frames, in batches to bound memory."""
+    starts = range(0, len(images), batch_size)
+    return np.concatenate([export.predict(images[s:s + batch_size]) for s in starts])
+
+
+def cell_name(p: int, r: int, dataset: Dataset) -> str:
+    return f"d={dataset.meta.distances[p]:.2f}m r={r}"
+
+
+def write_auc_csv(path: Path, results: dict[str, SplitResult], dataset: Dataset) -> None:
+    """One row per split and cell; an undefined AUC is written as NaN, with its class counts."""
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(["split", "distance_index", "distance", "range", "auc", "n_pos", "n_neg"])
+        for split, result in results.items():
+            cells = result.cells
+            for p, r in np.ndindex(cells.auc.shape):
+                writer.writerow([SPLIT_NAMES[split], p, f"{dataset.meta.distances[p]:.4f}", r,
+                                 f"{cells.auc[p, r]:.6f}", int(cells.n_pos[p, r]), int(cells.n_neg[p, r])])
+
+
+def write_roc(reports: Path, result: SplitResult, dataset: Dataset, roc_cells: list[tuple[int, int]]) -> None:
+    """roc.png and roc.csv (fpr and one tpr_d<p>_r<r> column per cell, on a common FPR grid)."""
+    shape = result.cells.auc.shape
+    for p, r in roc_cells:
+        if not (0 <= p < shape[0] and 0 <= r < shape[1]):
+            raise ConfigError(f"evaluate.roc_cells: cell [{p}, {r}] outside the {shape[0]}x{shape[1]} "
+                              "label grid")
+    labels, mask = dataset.labels[result.indices], dataset.mask[result.indices]
+    curves, columns = {}, {"fpr": ROC_GRID}
+    for p, r in roc_cells:
+        if not np.isfinite(result.cells.auc[p, r]):
+            continue  # one class only: no curve exists
+        known = mask[:, p, r]
+        fpr, tpr, _ = roc_curve(labels[known, p, r], result.probs[known, p, r])
+        curves[cell_name(p, r, dataset)] = (fpr, tpr, float(result.cells.auc[p, r]))
+        columns[f"tpr_d{p}_r{r}"] = np.interp(ROC_GRID, fpr, tpr)
+    plot_roc(reports / "roc.png", curves)
+    with open(reports / "roc.csv", "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(list(columns))
+        writer.writerows(np.column_stack(list(columns.values())).round(6).tolist())
+
+
+def write_predictions(path: Path, result: SplitResult, dataset: Dataset, count: int,
+                      rng: np.random.Generator) -> None:
+    """predictions.png for `count` val frames drawn at random (seeded), in frame order."""
+    picks = np.sort(rng.choice(len(result.indices), size=min(count, len(result.indices)), replace=False))
+    frames = result.indices[picks]
+    titles = [f"frame {i} ({dataset.meta.bag_names[dataset.bag_index[i]]})" for i in frames]
+    plot_predictions(path, dataset.images[frames], result.probs[picks], dataset.labels[frames],
+                     dataset.mask[frames], dataset.meta.distances, dataset.meta.range_edges, titles)
+
+
+def evaluation_metrics(results: dict[str, SplitResult], dataset: Dataset, reps: int,
+                       monitor: StageMonitor) -> dict[str, Any]:
+    """Headline means (`mean_auc_val`, `test_unknown_auc_mean`) and one detail block per split."""
+    val = results["val"].summary
+    metrics: dict[str, Any] = {"mean_auc_val": _number(val.mean), "mean_auc_val_ci95": _numbers(val.mean_ci)}
+    if "test" in results:
+        test = results["test"].summary
+        metrics["test_unknown_auc_mean"] = _number(test.mean)
+        metrics["test_unknown_auc_mean_ci95"] = _numbers(test.mean_ci)
+        bags = np.unique(dataset.bag_index[results["test"].indices])
+        metrics["test_families"] = sorted({dataset.meta.bag_families[b] for b in bags})
+    for split, result in results.items():
+        summary = result.summary
+        metrics[SPLIT_NAMES[split]] = {
+            "frames": len(result.indices),
+            "auc_per_range": _numbers(summary.per_range),
+            "auc_per_range_ci95": _numbers(summary.per_range_ci),
+            "auc_per_distance": _numbers(summary.per_distance),
+            "auc_per_distance_ci95": _numbers(summary.per_distance_ci),
+            "nan_cells": len(result.cells.nan_cells),
+            "nan_cell_list": [list(c) for c in result.cells.nan_cells],
+        }
+    metrics.update(distances=[float(d) for d in dataset.meta.distances], bootstrap=reps,
+                   inference="TorchScript export " + EXPORT_FILE, stage=monitor.summary())
+    return metrics
+
+
+def _number(value: float) -> float | None:
+    """JSON has no NaN: an undefined AUC is null (and listed in nan_cell_list)."""
+    return round(float(value), 6) if np.isfinite(value) else None
+
+
+def _numbers(values: np.ndarray) -> list:
+    return [_numbers(v) if np.ndim(v) else _number(v) for v in values]
+
+
+if __name__ == "__main__":
+    run_stage("evaluate", run)

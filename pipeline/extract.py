@@ -1,0 +1,314 @@
+"""The extract stage (thesis 4.2): every bag under `extract.input_dir` -> camera frames labelled from
+future laser scans and odometry, in `data/dataset.h5`; metrics, per-cell CSVs and a preview in
+`reports/extract/`."""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline.bagio import (
+    PARTIAL_SUFFIX,
+    BagContents,
+    FrameNames,
+    TopicNames,
+    content_hash,
+    find_bags,
+    read_bag,
+)
+from pipeline.cli import run_stage
+from pipeline.config import params_hash
+from pipeline.dataset import DatasetMeta, DatasetWriter
+from pipeline.errors import BagError, ConfigError, NoUsableInputError
+from pipeline.labels import (
+    Tolerances,
+    forward_progress,
+    gather_labels,
+    label_distances,
+    match_distances,
+    obstacle_table,
+    range_edges,
+)
+from pipeline.monitor import StageMonitor, write_json
+from pipeline.preview import write_preview
+from pipeline.progress import bar
+from pipeline.sync import time_table
+
+DATASET_PATH = Path("data/dataset.h5")
+REPORT_DIR = Path("reports/extract")
+
+
+@dataclass(frozen=True)
+class ExtractSettings:
+    """The parameters of labelling, read once from the config."""
+
+    topics: TopicNames
+    frames: FrameNames
+    distances: np.ndarray
+    edges: np.ndarray
+    threshold: float
+    tolerances: Tolerances
+    sync_tolerance: float
+    image_size: tuple[int, int]  # width, height
+    default_mount_yaw: float  # used when a bag's /tf_static has no base -> laser chain
+
+    @classmethod
+    def from_cfg(cls, cfg: DictConfig) -> ExtractSettings:
+        ex, robot = cfg.extract, cfg.robot
+        try:
+            distances = label_distances(float(ex.distance), int(ex.positions), str(ex.spacing))
+        except ValueError as exc:
+            raise ConfigError(f"extract: {exc}") from exc
+        if int(ex.ranges) < 1:
+            raise ConfigError(f"extract.ranges must be at least 1, got {ex.ranges}")
+        return cls(
+            topics=TopicNames.from_cfg(robot.topics),
+            frames=FrameNames.from_cfg(robot.frames),
+            distances=distances,
+            edges=range_edges(math.radians(float(ex.span_deg)), int(ex.ranges)),
+            threshold=float(ex.threshold),
+            tolerances=Tolerances(float(ex.tolerance.forward), float(ex.tolerance.lateral),
+                                  math.radians(float(ex.tolerance.heading_deg))),
+            sync_tolerance=float(ex.sync_tolerance_s),
+            image_size=(int(ex.image_width), int(ex.image_height)),
+            default_mount_yaw=float(robot.laser.mount_yaw),
+        )
+
+
+@dataclass
+class LabelledRun:
+    """Labelled anchors (camera frames, or scans when labelling without images) of one bag."""
+
+    stamps: np.ndarray
+    pose: np.ndarray
+    labels: np.ndarray
+    mask: np.ndarray
+    images: np.ndarray | None
+    dropped: int  # anchors without a scan or odometry within the sync tolerance
+    dropped_by_reason: dict[str, int]
+    mount_yaw: float
+
+
+def label_scan_odometry(contents: BagContents, settings: ExtractSettings) -> LabelledRun:
+    """Labels with each scan as the anchor: the laser/odometry half of extraction, for bags with no
+    camera (e.g. the real TurtleBot 4 bag)."""
+    return _label(contents, settings, "scan", contents.scans.stamps)
+
+
+def label_bag(contents: BagContents, settings: ExtractSettings) -> LabelledRun:
+    """Labels for every camera frame that has a scan and odometry within the sync tolerance."""
+    if contents.camera is None:
+        raise ValueError("bag was read without images; use label_scan_odometry")
+    return _label(contents, settings, "camera", contents.camera.stamps)
+
+
+def _label(contents: BagContents, settings: ExtractSettings, anchor: str, anchor_stamps: np.ndarray
+           ) -> LabelledRun:
+    scans, odometry = contents.scans, contents.odometry
+    tol = settings.sync_tolerance
+    mount_yaw = settings.default_mount_yaw if contents.laser_mount_yaw is None else contents.laser_mount_yaw
+    table = obstacle_table(scans.ranges, scans.beam_angles(mount_yaw), settings.edges, settings.threshold,
+                           scans.range_min, scans.range_max)
+    samples, _ = time_table("scan", {"scan": scans.stamps, "odom": odometry.stamps}, tol)
+    streams = {anchor: anchor_stamps, "scan": scans.stamps, "odom": odometry.stamps}
+    anchors, dropped = time_table(anchor, streams, tol)
+
+    progress = forward_progress(odometry.pose)
+    anchor_odom, sample_odom = anchors["odom"].to_numpy(), samples["odom"].to_numpy()
+    anchor_time = anchors.index.to_numpy()
+    # Samples from the anchor's own moment on (its synchronised scan may be slightly earlier).
+    first = np.searchsorted(samples.index.to_numpy(), anchor_time - tol, side="left")
+    index, valid = match_distances(odometry.pose[anchor_odom], progress[anchor_odom], first,
+                                   odometry.pose[sample_odom], progress[sample_odom], settings.distances,
+                                   settings.tolerances)
+    labels, mask = gather_labels(table[samples["scan"].to_numpy()], index, valid)
+    images = None
+    if anchor == "camera" and contents.camera is not None:
+        images = contents.camera.images[anchors["camera"].to_numpy()]
+    return LabelledRun(stamps=anchor_time, pose=odometry.pose[anchor_odom], labels=labels, mask=mask,
+                       images=images, dropped=len(anchor_stamps) - len(anchors),
+                       dropped_by_reason=dropped, mount_yaw=mount_yaw)
+
+
+def assign_splits(families: list[str], heldout_family: str | None, val_fraction: float, seed: int
+                  ) -> list[str]:
+    """Split by bag: the held-out family is `test`; of the others a seeded `val_fraction` is `val`
+    (at least one when there are two or more), the rest `train`."""
+    splits = ["test" if heldout_family is not None and f == heldout_family else "train" for f in families]
+    pool = [i for i, s in enumerate(splits) if s == "train"]
+    n_val = round(val_fraction * len(pool))
+    if len(pool) >= 2 and val_fraction > 0:
+        n_val = min(max(n_val, 1), len(pool) - 1)
+    for i in np.random.default_rng(seed).permutation(pool)[:n_val]:
+        splits[int(i)] = "val"
+    return splits
+
+
+def bag_family(metadata: dict[str, str]) -> str:
+    """The world family a bag was recorded in; bags from outside the simulator have no metadata."""
+    return metadata.get("family", "unknown-family" if metadata else "real")
+
+
+@dataclass
+class _BagLedger:
+    """Which bags were used, skipped (with the reason) or dropped as duplicates."""
+
+    names: list[str] = field(default_factory=list)
+    hashes: list[str] = field(default_factory=list)
+    families: list[str] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
+    duplicates: dict[str, str] = field(default_factory=dict)  # bag -> the bag it duplicates
+    by_hash: dict[str, str] = field(default_factory=dict)
+
+    def use(self, name: str, digest: str, family: str) -> None:
+        self.names.append(name)
+        self.hashes.append(digest)
+        self.families.append(family)
+        self.by_hash[digest] = name
+
+
+class _Statistics:
+    """Running counts for the metrics: known labels per distance, positives per cell."""
+
+    def __init__(self, positions: int, ranges: int) -> None:
+        self.frames = 0
+        self.dropped_frames = 0
+        self.known = np.zeros((positions, ranges), dtype=np.int64)
+        self.positive = np.zeros((positions, ranges), dtype=np.int64)
+        self.dropped: dict[str, int] = {}
+        self.duplicate_messages: dict[str, int] = {}
+
+    def add(self, run: LabelledRun, duplicates: dict[str, int]) -> None:
+        self.frames += len(run.labels)
+        self.dropped_frames += run.dropped
+        self.known += run.mask.sum(axis=0)
+        self.positive += (run.labels.astype(bool) & run.mask).sum(axis=0)
+        for key, value in run.dropped_by_reason.items():
+            self.dropped[key] = self.dropped.get(key, 0) + value
+        for key, value in duplicates.items():
+            self.duplicate_messages[key] = self.duplicate_messages.get(key, 0) + value
+
+    def summary(self) -> dict[str, Any]:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cell_rate = self.positive / self.known
+            range_rate = self.positive.sum(axis=0) / self.known.sum(axis=0)
+        unknown = 1.0 - self.known[:, 0] / max(self.frames, 1)
+        return {
+            "unknown_fraction_per_distance": [round(float(u), 4) for u in unknown],
+            "positive_rate_per_cell": _rounded(cell_rate),
+            "positive_rate_per_range": _rounded(range_rate),
+            "positive_rate": round(float(self.positive.sum() / max(self.known.sum(), 1)), 4),
+        }
+
+
+def _rounded(array: np.ndarray) -> Any:
+    """Nested lists for JSON; None where the rate is undefined (no known label)."""
+    if array.ndim == 1:
+        return [None if math.isnan(v) else round(float(v), 4) for v in array]
+    return [_rounded(row) for row in array]
+
+
+def _preview_counts(n_bags: int, n_frames: int) -> np.ndarray:
+    """How many preview frames to take from each bag: spread evenly over the bags."""
+    picks = np.linspace(0, n_bags - 1, n_frames).round().astype(int) if n_frames else np.zeros(0, int)
+    return np.bincount(picks, minlength=n_bags)
+
+
+def _read_and_label(path: Path, settings: ExtractSettings) -> tuple[BagContents, LabelledRun]:
+    contents = read_bag(path, settings.topics, settings.frames, image_size=settings.image_size)
+    labelled = label_bag(contents, settings)
+    if len(labelled.labels) == 0:
+        raise BagError(path, f"no camera frame has a scan and odometry within {settings.sync_tolerance} s")
+    return contents, labelled
+
+
+def run(cfg: DictConfig) -> None:
+    settings = ExtractSettings.from_cfg(cfg)
+    input_dir = Path(str(cfg.extract.input_dir))
+    positions, ranges = len(settings.distances), len(settings.edges) - 1
+    width, height = settings.image_size
+    if not input_dir.is_dir():
+        raise NoUsableInputError(f"{input_dir}: no such folder; run the acquire stage first")
+    bags = find_bags(input_dir)
+    ledger = _BagLedger()
+    for partial in sorted(input_dir.glob(f".*{PARTIAL_SUFFIX}")):
+        ledger.skipped[partial.name] = "partial bag: its writer has not finished (or was killed)"
+    stats = _Statistics(positions, ranges)
+    preview: list[tuple[np.ndarray, np.ndarray, np.ndarray, str]] = []
+    preview_counts = _preview_counts(len(bags), int(cfg.extract.preview_frames))
+    with StageMonitor("extract") as monitor, \
+            DatasetWriter(DATASET_PATH, (height, width), positions, ranges) as writer, \
+            bar(len(bags), "extract", "bag") as progress:
+        for path, n_preview in zip(bags, preview_counts, strict=True):
+            progress.update()
+            name = str(path.relative_to(input_dir))
+            digest = content_hash(path)
+            if digest in ledger.by_hash:
+                ledger.duplicates[name] = ledger.by_hash[digest]
+                continue
+            try:
+                contents, labelled = _read_and_label(path, settings)
+            except BagError as exc:
+                ledger.skipped[name] = exc.reason
+                progress.write(f"extract: skipping {exc}", file=sys.stderr)
+                continue
+            n = len(labelled.labels)
+            assert labelled.images is not None
+            writer.append(labelled.images, labelled.labels, labelled.mask,
+                          np.full(n, len(ledger.names), dtype=np.int32), labelled.stamps, labelled.pose)
+            for i in ((np.arange(n_preview) + 0.5) * n / max(n_preview, 1)).astype(int):  # mid-quantiles
+                preview.append((labelled.images[i], labelled.labels[i], labelled.mask[i], name))
+            stats.add(labelled, contents.duplicates)
+            ledger.use(name, digest, bag_family(contents.metadata))
+            elapsed = max(progress.format_dict["elapsed"], 1e-9)
+            progress.set_postfix_str(f"{stats.frames / elapsed:.0f} frames/s", refresh=False)
+        if not ledger.names:
+            raise NoUsableInputError(f"{input_dir}: no usable bag ({len(ledger.skipped)} skipped, "
+                                     f"{len(ledger.duplicates)} duplicates; reasons above)")
+        heldout = OmegaConf.select(cfg, "acquire.heldout.family", default=None)
+        splits = assign_splits(ledger.families, heldout, float(cfg.extract.val_fraction), int(cfg.seed))
+        writer.finish(DatasetMeta(
+            distances=settings.distances, range_edges=settings.edges, threshold=settings.threshold,
+            tolerances=settings.tolerances.as_tuple(), params_hash=params_hash(cfg, ["extract", "robot"]),
+            bag_names=ledger.names, bag_hashes=ledger.hashes, bag_families=ledger.families, bag_splits=splits,
+        ))
+        monitor.record(stats.frames, "frames")
+    _write_reports(monitor, stats, ledger, splits, settings)
+    write_preview(REPORT_DIR / "preview.png", preview, settings.distances, settings.edges)
+
+
+def _write_reports(monitor: StageMonitor, stats: _Statistics, ledger: _BagLedger, splits: list[str],
+                   settings: ExtractSettings) -> None:
+    stage = monitor.summary()
+    metrics = {
+        "stage": stage,
+        "frames": {"kept": stats.frames, "dropped": stats.dropped_frames,
+                   "dropped_by_reason": stats.dropped, "duplicate_messages_dropped": stats.duplicate_messages,
+                   "frames_per_s": stage["throughput"]},
+        "bags": {"used": len(ledger.names), "skipped": len(ledger.skipped), "skipped_reasons": ledger.skipped,
+                 "duplicates_dropped": len(ledger.duplicates), "duplicates": ledger.duplicates,
+                 "per_split": {s: splits.count(s) for s in ("train", "val", "test")},
+                 "per_family": {f: ledger.families.count(f) for f in sorted(set(ledger.families))}},
+        "labels": stats.summary(),
+    }
+    write_json(REPORT_DIR / "metrics.json", metrics)
+    _write_cell_csv(REPORT_DIR / "positive_rate.csv", stats.positive / np.maximum(stats.known, 1), settings)
+    _write_cell_csv(REPORT_DIR / "unknown_fraction.csv", 1.0 - stats.known / max(stats.frames, 1), settings)
+
+
+def _write_cell_csv(path: Path, values: np.ndarray, settings: ExtractSettings) -> None:
+    """One row per distance, one column per range (column 0 = leftmost)."""
+    header = "distance_m," + ",".join(f"range_{r}" for r in range(values.shape[1]))
+    rows = [f"{d:.4f}," + ",".join(f"{v:.4f}" for v in row) for d, row in zip(settings.distances, values,
+                                                                              strict=True)]
+    path.write_text("\n".join([header, *rows]) + "\n", encoding="utf-8")
+
+
+if __name__ == "__main__":
+    run_stage("extract", run)

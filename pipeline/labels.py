@@ -1,0 +1,147 @@
+"""Labels from laser and odometry (thesis 4.2.1-4.2.3, eq. 8-9), pure numpy: the distances d_k,
+the angular ranges, a per-scan obstacle table and the matching of each anchor (camera frame) to the
+later sample (scan) that lies d_k ahead of it.
+
+Conventions: angles are counter-clockwise positive in the robot base frame (ROS), so positive is
+left; column 0 is the leftmost range and `range_edges` decrease.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+SPACINGS = ("linear", "dense_near")
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """How far a sample may be from the ideal place d_k straight ahead and still label it."""
+
+    forward: float  # m, |dx - d_k|
+    lateral: float  # m, |dy|
+    heading: float  # rad, |dtheta|
+
+    def as_tuple(self) -> tuple[float, float, float]:
+        return (self.forward, self.lateral, self.heading)
+
+
+def label_distances(distance: float, positions: int, spacing: str = "linear") -> np.ndarray:
+    """The P distances ahead, from 0 to D.
+
+    `linear` is eq. 8, d_k = k D / (P - 1). `dense_near` is quadratic, d_k = D (k / (P - 1))^2:
+    the same end points, with positions packed near the robot where the avoidance decisions are made
+    and odometry drift is smallest.
+    """
+    if positions < 2:
+        raise ValueError(f"need at least 2 positions, got {positions}")
+    if spacing not in SPACINGS:
+        raise ValueError(f"spacing {spacing!r} unknown; expected one of {SPACINGS}")
+    fraction = np.arange(positions, dtype=np.float64) / (positions - 1)
+    return distance * (fraction if spacing == "linear" else fraction**2)
+
+
+def range_edges(span: float, ranges: int) -> np.ndarray:
+    """R + 1 edges (rad) of R equal ranges over `span` centred ahead, from left (+span/2) to right."""
+    return np.linspace(span / 2, -span / 2, ranges + 1)
+
+
+def beam_columns(beam_angles: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Column (range) of each beam, -1 for beams outside the span; angles in [-pi, pi)."""
+    ranges = len(edges) - 1
+    width = (edges[0] - edges[-1]) / ranges
+    columns = np.floor((edges[0] - beam_angles) / width).astype(np.int64)
+    columns = np.minimum(columns, ranges - 1)  # the right edge itself belongs to the last range
+    columns[(beam_angles > edges[0]) | (beam_angles < edges[-1])] = -1
+    return columns
+
+
+def obstacle_table(
+    ranges: np.ndarray,
+    beam_angles: np.ndarray,
+    edges: np.ndarray,
+    threshold: float,
+    range_min: float,
+    range_max: float,
+) -> np.ndarray:
+    """(n_scans, R) uint8, eq. 9: 1 where any valid beam of the range reads <= threshold.
+
+    NaN, inf and readings outside [range_min, range_max] are no return, never an obstacle. Ranges
+    count from the laser, whose offset from the base origin (a few cm) is neglected.
+    """
+    hit = (ranges >= range_min) & (ranges <= range_max) & (ranges <= threshold)  # NaN compares False
+    columns = beam_columns(beam_angles, edges)
+    membership = (columns[:, None] == np.arange(len(edges) - 1)[None, :]).astype(np.float32)
+    return (hit.astype(np.float32) @ membership > 0).astype(np.uint8)
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def forward_progress(pose: np.ndarray) -> np.ndarray:
+    """Cumulative signed distance travelled along the robot's own heading, per odometry row.
+
+    Reversing makes it decrease; `match_distances` copes with that.
+    """
+    if len(pose) == 0:
+        return np.zeros(0)
+    step = np.diff(pose[:, :2], axis=0)
+    heading = pose[:-1, 2] + wrap_angle(np.diff(pose[:, 2])) / 2  # mid-step heading
+    forward = np.cos(heading) * step[:, 0] + np.sin(heading) * step[:, 1]
+    return np.concatenate([[0.0], np.cumsum(forward)])
+
+
+def relative_pose(origin: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """dx (ahead), dy (left), dtheta of `target` poses (..., 3) in the frames of `origin` (..., 3)."""
+    cos, sin = np.cos(origin[..., 2]), np.sin(origin[..., 2])
+    world_dx = target[..., 0] - origin[..., 0]
+    world_dy = target[..., 1] - origin[..., 1]
+    dx = cos * world_dx + sin * world_dy
+    dy = -sin * world_dx + cos * world_dy
+    return dx, dy, wrap_angle(target[..., 2] - origin[..., 2])
+
+
+def match_distances(
+    anchor_pose: np.ndarray,
+    anchor_progress: np.ndarray,
+    first_sample: np.ndarray,
+    sample_pose: np.ndarray,
+    sample_progress: np.ndarray,
+    distances: np.ndarray,
+    tolerances: Tolerances,
+) -> tuple[np.ndarray, np.ndarray]:
+    """For each anchor i and distance d_k, the sample (at or after `first_sample[i]`) whose forward
+    progress beyond the anchor is closest to d_k, and whether it really lies d_k ahead in the anchor's
+    frame within the tolerances. Returns (index (N, P) into the samples, valid (N, P) bool).
+
+    Real odometry jitters and reverses, so progress is not sorted. The search runs on its suffix
+    minimum (the least progress from each sample on), which is sorted and, unlike a running maximum,
+    never goes stale after the robot backs up; the pick is then the closer of the two neighbours by
+    actual progress, and the tolerance check on the actual relative pose rejects bad picks.
+    """
+    n, p, m = len(anchor_pose), len(distances), len(sample_pose)
+    if m == 0 or n == 0:
+        return np.zeros((n, p), dtype=np.int64), np.zeros((n, p), dtype=bool)
+    floor = np.minimum.accumulate(sample_progress[::-1])[::-1]
+    target = anchor_progress[:, None] + distances[None, :]
+    first = first_sample[:, None]
+    upper = np.clip(np.searchsorted(floor, target, side="left"), first, m - 1)
+    lower = np.clip(upper - 1, first, m - 1)
+    closer_below = np.abs(sample_progress[lower] - target) <= np.abs(sample_progress[upper] - target)
+    index = np.where(closer_below, lower, upper)
+
+    dx, dy, dtheta = relative_pose(anchor_pose[:, None, :], sample_pose[index])
+    valid = ((np.abs(dx - distances[None, :]) <= tolerances.forward)
+             & (np.abs(dy) <= tolerances.lateral)
+             & (np.abs(dtheta) <= tolerances.heading)
+             & (first < m))
+    return index, valid
+
+
+def gather_labels(table: np.ndarray, index: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """labels (N, P, R) uint8 from the per-sample obstacle table, 0 where unknown; mask (N, P, R) bool."""
+    mask = np.repeat(valid[:, :, None], table.shape[1], axis=2)
+    labels = np.where(mask, table[index], 0).astype(np.uint8)
+    return labels, mask

@@ -1,0 +1,113 @@
+"""The report stage: reports/report.md and reports/report.tex from the stage outputs under reports/.
+
+`python -m pipeline.report` builds the run report; `python -m pipeline.report compare` builds the
+comparison of all DVC experiments (reports/compare.md, reports/compare.tex).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline import config, report_compare
+from pipeline.cli import run_stage
+from pipeline.report_document import Document
+from pipeline.report_inputs import RunOutputs
+from pipeline.report_latex import render_latex
+from pipeline.report_markdown import render_markdown
+from pipeline.report_monitoring import monitor_run
+from pipeline.report_sections import (
+    controller_section,
+    dataset_section,
+    evaluation_section,
+    identity_section,
+    monitoring_section,
+    parameters_section,
+    prototype_section,
+    timings_section,
+    training_section,
+)
+
+REPORTS_DIR = config.PROJECT_ROOT / "reports"
+
+
+def run(cfg: DictConfig) -> None:
+    for path in write_document(build_report(cfg, RunOutputs(REPORTS_DIR)), REPORTS_DIR, "report"):
+        print(f"wrote {path}")
+
+
+def compare(cfg: DictConfig) -> None:
+    document = report_compare.comparison_document(report_compare.dvc_exp_show(config.PROJECT_ROOT), cfg)
+    for path in write_document(document, REPORTS_DIR, "compare"):
+        print(f"wrote {path}")
+
+
+def build_report(cfg: DictConfig, outputs: RunOutputs) -> Document:
+    monitoring = monitor_run(outputs, config.require(cfg, "report.checks"))
+    return Document(str(config.require(cfg, "report.title")), [
+        identity_section(run_identity(cfg)),
+        monitoring_section(monitoring),
+        parameters_section(cfg),
+        dataset_section(outputs),
+        training_section(outputs),
+        evaluation_section(outputs),
+        prototype_section(outputs),
+        controller_section(outputs),
+        timings_section(outputs),
+    ])
+
+
+def run_identity(cfg: DictConfig) -> list[tuple[str, str]]:
+    """What names this run: experiment, git revision, parameter hash and date."""
+    return [
+        # DVC sets DVC_EXP_NAME while `dvc exp run` executes the stages.
+        ("experiment", os.environ.get("DVC_EXP_NAME", "workspace")),
+        ("git revision", git_revision(config.PROJECT_ROOT)),
+        # params_hash selects groups; nesting the whole config under one key also covers the top-level seed.
+        ("parameter hash", config.params_hash(OmegaConf.create({"params": cfg}), ["params"])),
+        ("date", datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")),
+    ]
+
+
+def git_revision(root: Path) -> str:
+    try:
+        result = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10, check=False
+        )
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"unknown (git not usable: {exc})"
+    if result.returncode != 0:
+        return "unknown (not a git repository, or no commit yet)"
+    return result.stdout.strip()
+
+
+def write_document(document: Document, reports_dir: Path, name: str) -> list[Path]:
+    """`<name>.md` and `<name>.tex` in the reports folder, each replaced atomically."""
+    reports_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for suffix, text in ((".md", render_markdown(document)), (".tex", render_latex(document))):
+        path = reports_dir / f"{name}{suffix}"
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(path)
+        written.append(path)
+    return written
+
+
+def main(argv: Sequence[str]) -> None:
+    if list(argv[1:2]) == ["compare"]:
+        # run_stage reads Hydra overrides from sys.argv: hand it what follows the subcommand.
+        sys.argv = [argv[0], *argv[2:]]
+        run_stage("report compare", compare)
+    else:
+        run_stage("report", run)
+
+
+if __name__ == "__main__":
+    main(sys.argv)

@@ -1,0 +1,78 @@
+"""The report as data: sections of paragraphs, tables, figures and notes, rendered to Markdown and LaTeX.
+
+Building the content once and rendering it twice keeps report.md and report.tex saying the same thing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Paragraph:
+    text: str
+
+
+@dataclass(frozen=True)
+class Note:
+    """Why a part of the report has no data (a missing file, key or stage)."""
+
+    text: str
+
+
+@dataclass(frozen=True)
+class Bullets:
+    items: list[str]
+
+
+@dataclass(frozen=True)
+class Table:
+    header: list[str]
+    rows: list[list[str]]
+    caption: str = ""
+
+
+@dataclass(frozen=True)
+class Figure:
+    """An image beside the report; `path` is relative to the reports folder (e.g. `train/loss.png`)."""
+
+    path: str
+    caption: str
+
+
+@dataclass(frozen=True)
+class FileLink:
+    """A file beside the report that cannot be embedded (a video); `path` as for `Figure`."""
+
+    path: str
+    text: str
+
+
+Block = Paragraph | Note | Bullets | Table | Figure | FileLink
+
+
+@dataclass
+class Section:
+    title: str
+    blocks: list[Block] = field(default_factory=list)
+    subsections: list[Section] = field(default_factory=list)
+
+
+@dataclass
+class Document:
+    title: str
+    sections: list[Section]
+
+
+def fmt(value: object) -> str:
+    """A metric or parameter as a table cell: floats to 4 significant digits, absent as `n/a`."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float):
+        return "NaN" if math.isnan(value) else f"{value:.4g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(fmt(item) for item in value) + "]"
+    return str(value)

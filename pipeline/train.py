@@ -1,0 +1,204 @@
+"""Stage `train`: the dataset's train split -> the model file and its TorchScript export in data/model/,
+loss curves and metrics in reports/train/ (thesis 4.3, 4.4.2). Selection uses the val split only."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import torch
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline.augment import Augmentation
+from pipeline.cli import run_stage
+from pipeline.dataset import DatasetMeta, read_dataset
+from pipeline.errors import ConfigError, NoUsableInputError
+from pipeline.frames import Frames, channel_stats, check_fits_in_memory
+from pipeline.losses import LOSSES
+from pipeline.lr_range import LRRange, lr_range_test
+from pipeline.model_io import EXPORT_FILE, MODEL_FILE, TrainedModel, export_torchscript, save_model
+from pipeline.models import build_model
+from pipeline.monitor import StageMonitor, write_json
+from pipeline.progress import bar
+from pipeline.training import SELECTIONS, EpochRecord, FitResult, FitSettings, fit
+
+
+def resolve_device(name: str) -> torch.device:
+    """`auto` is CUDA when present, else CPU; asking for CUDA without one is a config error."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("train.device=cuda but no CUDA device is available; use auto or cpu")
+    if name not in ("cpu", "cuda"):
+        raise ConfigError(f"train.device={name!r}; expected auto, cpu or cuda")
+    return torch.device(name)
+
+
+def fit_settings(tcfg: DictConfig) -> FitSettings:
+    """Validated loop parameters from `cfg.train`."""
+    if tcfg.loss not in LOSSES:
+        raise ConfigError(f"train.loss={tcfg.loss!r}; expected one of {LOSSES}")
+    if tcfg.select_on not in SELECTIONS:
+        raise ConfigError(f"train.select_on={tcfg.select_on!r}; expected one of {SELECTIONS}")
+    for key in ("batch_size", "epochs", "steps_per_epoch", "eval_batch_size"):
+        if int(tcfg[key]) < 1:
+            raise ConfigError(f"train.{key} must be >= 1, got {tcfg[key]}")
+    return FitSettings(
+        loss=str(tcfg.loss), lr=float(tcfg.lr), batch_size=int(tcfg.batch_size), epochs=int(tcfg.epochs),
+        steps_per_epoch=int(tcfg.steps_per_epoch), select_on=str(tcfg.select_on),
+        augmentation=Augmentation.from_dict(OmegaConf.to_container(tcfg.augment)),
+        eval_batch_size=int(tcfg.eval_batch_size),
+    )
+
+
+def run(cfg: DictConfig) -> None:
+    tcfg = cfg.train
+    torch.set_num_threads(int(tcfg.threads))
+    device = resolve_device(str(tcfg.device))
+    if device.type == "cuda":  # same seed, same weights: no autotuned or nondeterministic convolutions
+        torch.backends.cudnn.benchmark, torch.backends.cudnn.deterministic = False, True
+    settings = fit_settings(tcfg)
+    model_dir, reports = Path(tcfg.model_dir), Path(tcfg.reports_dir)
+    with StageMonitor("train") as monitor:
+        check_fits_in_memory(Path(tcfg.dataset), float(tcfg.max_dataset_mib))
+        dataset = read_dataset(Path(tcfg.dataset))
+        train_np, val_np = dataset.split_indices("train"), dataset.split_indices("val")
+        if len(train_np) == 0 or len(val_np) == 0:
+            raise NoUsableInputError(f"{tcfg.dataset}: {len(train_np)} train and {len(val_np)} val frames; "
+                                     "training needs both splits")
+        frames = Frames.from_dataset(dataset, device)
+        train_idx, val_idx = (torch.from_numpy(i).to(device) for i in (train_np, val_np))
+        mean, std = channel_stats(frames.images, train_idx)
+        model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
+        image_size = tuple(dataset.images.shape[1:3])
+        network = (int(cfg.seed), model_cfg, dataset.meta, image_size, mean, std, device)
+        lr_range = None
+        if tcfg.lr_range_test:
+            lr_range = lr_range_test(*seeded_network(*network), frames, train_idx, settings,
+                                     float(tcfg.lr_range.min_lr), float(tcfg.lr_range.max_lr),
+                                     int(tcfg.lr_range.steps))
+            write_lr_range(reports, lr_range)
+        net, generator = seeded_network(*network)
+        result = train_with_progress(net, frames, train_idx, val_idx, settings, generator)
+        net.load_state_dict(result.best_state)
+        model = TrainedModel(
+            net=net.eval(), model_config=model_cfg, image_size=image_size, mean=mean, std=std,
+            distances=dataset.meta.distances, range_edges=dataset.meta.range_edges,
+            info={"best_epoch": result.best_epoch, "select_on": settings.select_on,
+                  "dataset_params_hash": dataset.meta.params_hash, "seed": int(cfg.seed)},
+        )
+        save_model(model_dir / MODEL_FILE, model)
+        export_torchscript(model_dir / EXPORT_FILE, model)
+        write_history(reports, result.history, result.best_epoch, settings.loss)
+        monitor.record(result.frames_trained, "frames")
+    metrics = training_metrics(result, settings, device, len(train_np), len(val_np), lr_range, monitor)
+    write_json(reports / "metrics.json", metrics)
+
+
+def seeded_network(seed: int, model_cfg: dict, meta: DatasetMeta, image_size: tuple[int, int],
+                   mean: list[float], std: list[float],
+                   device: torch.device) -> tuple[torch.nn.Module, torch.Generator]:
+    """A fresh network and the generator of its batches and augmentation, identical for the same seed
+    whatever ran before (so the lr range test leaves training unchanged)."""
+    torch.manual_seed(seed)  # weight init and dropout
+    net = build_model(model_cfg, meta.positions, meta.ranges, image_size, mean, std)
+    return net.to(device, memory_format=torch.channels_last), torch.Generator(device).manual_seed(seed)
+
+
+def train_with_progress(net: torch.nn.Module, frames: Frames, train_idx: torch.Tensor, val_idx: torch.Tensor,
+                        settings: FitSettings, generator: torch.Generator) -> FitResult:
+    """`fit` behind a progress bar counting frames (rate and ETA), with the losses of the last epoch."""
+    with bar(settings.epochs * settings.steps_per_epoch * settings.batch_size, "train", "frame") as progress:
+        def show(record: EpochRecord) -> None:
+            progress.set_postfix(epoch=record.epoch, train=f"{record.train_loss:.4f}",
+                                 val=f"{record.val_loss:.4f}")
+        return fit(net, frames, train_idx, val_idx, settings, generator, on_step=progress.update,
+                   on_epoch=show)
+
+
+def write_history(reports: Path, history: list[EpochRecord], best_epoch: int, loss: str) -> None:
+    """loss.csv (the DVC plot), loss.png (train vs val, chosen epoch marked) and generalization.png
+    (val - train; thesis Fig. 14 left, Fig. 26)."""
+    reports.mkdir(parents=True, exist_ok=True)
+    with open(reports / "loss.csv", "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(["epoch", "train_loss", "val_loss", "generalization_error"])
+        for r in history:
+            losses = (r.train_loss, r.val_loss, r.generalization_error)
+            writer.writerow([r.epoch, *(f"{v:.6f}" for v in losses)])
+    epochs = [r.epoch for r in history]
+    fig = Figure(figsize=(6, 4), layout="tight")
+    ax = fig.subplots()
+    ax.plot(epochs, [r.train_loss for r in history], marker="o", label="training")
+    ax.plot(epochs, [r.val_loss for r in history], marker="o", label="validation")
+    ax.axvline(best_epoch, color="tab:green", ls="--", lw=0.8, label=f"kept: epoch {best_epoch}")
+    ax.set(xlabel="epoch", ylabel=f"masked {loss} loss", title="Training vs validation loss")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.savefig(reports / "loss.png", dpi=120)
+    fig = Figure(figsize=(6, 4), layout="tight")
+    ax = fig.subplots()
+    ax.plot(epochs, [r.generalization_error for r in history], marker="o", color="tab:red")
+    ax.axhline(0.0, color="grey", lw=0.8)
+    ax.set(xlabel="epoch", ylabel="validation - training loss", title="Generalization error")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.grid(alpha=0.3)
+    fig.savefig(reports / "generalization.png", dpi=120)
+
+
+def write_lr_range(reports: Path, result: LRRange) -> None:
+    """lr_range.csv and lr_range.png: smoothed loss against the (log) learning rate."""
+    reports.mkdir(parents=True, exist_ok=True)
+    with open(reports / "lr_range.csv", "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(["lr", "loss", "smoothed_loss"])
+        writer.writerows(zip(result.lr.tolist(), result.loss.tolist(), result.smoothed.tolist(), strict=True))
+    fig = Figure(figsize=(6, 4), layout="tight")
+    ax = fig.subplots()
+    ax.semilogx(result.lr, result.loss, alpha=0.3, label="batch loss")
+    ax.semilogx(result.lr, result.smoothed, label="smoothed")
+    ax.axvline(result.suggested_lr, color="tab:green", ls="--", label=f"steepest: {result.suggested_lr:.1e}")
+    ax.set(xlabel="learning rate", ylabel="masked loss", title="Learning-rate range test")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.savefig(reports / "lr_range.png", dpi=120)
+
+
+def training_metrics(result: FitResult, settings: FitSettings, device: torch.device, n_train: int, n_val: int,
+                     lr_range: LRRange | None, monitor: StageMonitor) -> dict:
+    last = result.history[-1]
+    metrics = {
+        "best_epoch": result.best_epoch,
+        "select_on": settings.select_on,
+        "best_val_loss": result.best.val_loss,
+        "best_train_loss": result.best.train_loss,
+        "final_train_loss": last.train_loss,
+        "final_val_loss": last.val_loss,
+        "final_generalization_error": last.generalization_error,
+        "epochs": settings.epochs,
+        "steps_per_epoch": settings.steps_per_epoch,
+        "batch_size": settings.batch_size,
+        "loss": settings.loss,
+        "train_frames": n_train,
+        "val_frames": n_val,
+        "device": device.type,
+        "samples_per_s": round(result.frames_trained / max(result.train_seconds, 1e-9), 1),
+        "stage": monitor.summary(),
+    }
+    if settings.select_on == "val_auc":
+        metrics["best_val_auc"] = _finite_or_none(result.best.val_auc)
+    if lr_range is not None:
+        metrics["lr_range_suggested_lr"] = _finite_or_none(lr_range.suggested_lr)
+    return metrics
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+if __name__ == "__main__":
+    run_stage("train", run)

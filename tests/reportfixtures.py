@@ -1,0 +1,148 @@
+"""A complete fake reports/ tree as the stages write it (metrics, CSVs, small PNGs, videos), for the report.
+
+The default numbers describe a healthy run that trips no monitoring check; tests change what they need.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import struct
+import zlib
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+POSITIONS, RANGES = 4, 3
+FAMILIES = ("sparse", "dense", "unknown")
+
+
+def png(width: int = 8, height: int = 6) -> bytes:
+    """A valid one-colour RGB PNG, small enough to write many of in a test."""
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
+
+    scanlines = b"".join(b"\x00" + bytes((40, 120, 200)) * width for _ in range(height))
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    body = chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(scanlines)) + chunk(b"IEND", b"")
+    return b"\x89PNG\r\n\x1a\n" + body
+
+
+def _stage_block(wall_s: float, items: float, unit: str) -> dict[str, Any]:
+    return {"wall_s": wall_s, "throughput": items / wall_s, "throughput_unit": f"{unit}/s", "items": items,
+            "peak_rss_mib": 512.0}
+
+
+def healthy_metrics() -> dict[str, dict[str, Any]]:
+    """The metrics.json of every stage for a small run without bottleneck or anomaly."""
+    drive = {
+        f"{controller}_{measure}_{family}": value
+        for family in FAMILIES
+        for controller, measure, value in (
+            ("camera", "success_rate", 0.8), ("oracle", "success_rate", 1.0), ("blind", "success_rate", 0.1),
+            ("camera", "collisions", 2), ("oracle", "collisions", 0), ("blind", "collisions", 9),
+        )
+    }
+    split_block = {
+        "frames": 220, "auc_per_range": [0.8, 0.95, 0.82], "auc_per_range_ci95": [[0.75, 0.85]] * RANGES,
+        "auc_per_distance": [0.9, 0.88, 0.86, 0.84], "auc_per_distance_ci95": [[0.8, 0.95]] * POSITIONS,
+        "nan_cells": 0, "nan_cell_list": [],
+    }
+    return {
+        "acquire": {
+            "bags": 6, "bags_reused": 0, "bags_recorded": 6, "frames": 1200, "frames_recorded": 1200,
+            "frames_per_s": 8.0, "render_ms": 60.0, "scan_ms": 140.0, "limit_frames_per_s": 10.0,
+            "limit_ratio": 0.8, "collisions": 0, "state_timeouts": {},
+            "bags_per_family": {"dense": 4, "unknown": 2}, "workers": 2,
+            "stage": _stage_block(40.0, 1200, "frames"),
+        },
+        "extract": {
+            "frames": {"kept": 1100, "dropped_by_reason": {"no_sync": 60}, "duplicate_messages_dropped": {},
+                       "frames_per_s": 55.0},
+            "bags": {"used": 6, "skipped": 0, "skipped_reasons": {},
+                     "per_split": {"train": 4, "val": 1, "test": 1}},
+            "labels": {
+                "unknown_fraction_per_distance": [0.05, 0.1, 0.15, 0.2],
+                "positive_rate_per_cell": [[0.1, 0.3, None]] * POSITIONS,
+                "positive_rate_per_range": [0.1, 0.3, 0.1],
+                "positive_rate": 0.17,
+            },
+            "stage": _stage_block(20.0, 1100, "frames"),
+        },
+        "train": {
+            "best_epoch": 3, "epochs": 4, "best_val_loss": 0.2, "final_train_loss": 0.18,
+            "samples_per_s": 300.0, "device": "cpu", "stage": _stage_block(30.0, 9000, "samples"),
+        },
+        "evaluate": {
+            "mean_auc_val": 0.87, "mean_auc_val_ci95": [0.84, 0.9], "test_unknown_auc_mean": 0.71,
+            "test_unknown_auc_mean_ci95": [0.6, 0.8], "val": split_block, "test_unknown": split_block,
+            "distances": [0.75, 1.5, 2.25, 3.0], "stage": _stage_block(5.0, 220, "frames"),
+        },
+        "drive": {**drive, "control_step_ms": 3.5, "stage": _stage_block(5.0, 30, "runs")},
+    }
+
+
+# (train, val) loss per epoch: the validation loss has levelled off, the generalization error is flat.
+HEALTHY_LOSSES = [(0.5, 0.45), (0.3, 0.26), (0.2, 0.21), (0.2, 0.208), (0.199, 0.209)]
+
+
+def write_reports(
+    root: Path,
+    changes: Mapping[str, Mapping[str, Any]] | None = None,
+    without: Iterable[str] = (),
+    losses: list[tuple[float, float]] = HEALTHY_LOSSES,
+) -> Path:
+    """Write `root/reports/` and return it.
+
+    `changes` replaces top-level metrics per stage (`{"acquire": {"collisions": 3}}`); `without` names
+    files relative to reports/ to leave out (`"train/loss.png"`, or `"train"` for the whole stage).
+    """
+    reports = root / "reports"
+    metrics = healthy_metrics()
+    for stage, update in (changes or {}).items():
+        metrics[stage].update(update)
+    files = {f"{stage}/metrics.json": json.dumps(values).encode() for stage, values in metrics.items()}
+    for figure in ("extract/preview.png", "train/loss.png", "train/generalization.png",
+                   "evaluate/auc_heatmap.png", "evaluate/roc.png", "evaluate/predictions.png"):
+        files[figure] = png()
+    files["train/loss.csv"] = _csv(
+        ["epoch", "train_loss", "val_loss", "generalization_error"],
+        [[epoch, t, v, round(v - t, 6)] for epoch, (t, v) in enumerate(losses, start=1)],
+    )
+    files["evaluate/auc.csv"] = _csv(
+        ["split", "distance_index", "distance", "range", "auc", "n_pos", "n_neg"],
+        [[split, k, 0.75 * (k + 1), r, 0.8, 20, 60]
+         for split in ("val", "test_unknown") for k in range(POSITIONS) for r in range(RANGES)],
+    )
+    files["drive/table.csv"] = _csv(
+        ["family", "controller", "runs", "success_rate", "collisions"],
+        [[family, controller, 10, 0.8, 2] for family in FAMILIES for controller in ("camera", "oracle")],
+    )
+    files["drive/prototype.json"] = json.dumps({
+        "empty": {"frames": 20, "max": 0.31, "p95_frame_max": 0.2, "limit": 0.5, "passed": True},
+        "distances": {
+            "cases": [{"distance_m": d, "predicted_row": k, "true_row": k, "within_two_rows": True}
+                      for k, d in enumerate((0.75, 1.5, 2.25))],
+            "within_two_rows_fraction": 1.0, "pass_fraction": 0.7, "passed": True,
+        },
+        "unknown": {"family": "unknown", "per_family": {"unknown": {"auc": 0.66}}, "pass_auc": 0.7,
+                    "passed": False},
+    }).encode()
+    files["drive/drive.mp4"] = files["drive/bag_predictions.mp4"] = b"\x00\x00\x00\x18ftypmp42"
+    left_out = set(without)
+    for name, content in files.items():
+        if name in left_out or name.split("/")[0] in left_out:
+            continue
+        path = reports / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(content)
+    return reports
+
+
+def _csv(header: list[str], rows: list[list[Any]]) -> bytes:
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    return text.getvalue().encode()

@@ -1,0 +1,150 @@
+"""The drive stage in the real simulator: scenarios block every leg, the laser oracle closes a loop that
+the blind controller cannot, the camera path runs a real TorchScript export, and the stage writes its
+metrics, table, prototype scores and videos, the same for any worker count."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from bagfactory import write_synthetic_bag
+from omegaconf import DictConfig
+
+from pipeline import config, drive, prototype
+from pipeline.labels import label_distances, range_edges
+from pipeline.model_io import TrainedModel, export_torchscript, load_export
+from pipeline.models import build_model
+from pipeline.oracle import laser_grid
+from pipeline.video import heatmap
+from sim.controllers import Controller, make_controller
+from sim.episode import Limits, run_episode
+from sim.params import FAMILIES, RobotParams, WorldSpec
+from sim.scenarios import LoopParams, footprints_of, legs, make_scenario, segment_clearance
+from sim.simulator import Simulator
+from sim.types import LaserScanData, Pose2D
+
+CFG = config.compose()
+ROBOT = RobotParams.from_dict(CFG.robot)
+BASE = WorldSpec.from_dict(CFG.world, 0)
+LOOP = LoopParams(3.5, 0.8, 1.5, (1, 3), ROBOT.radius)
+LIMITS = Limits(0.2, 150.0, 1, 0.3)
+DISTANCES, EDGES = label_distances(3.0, 16), range_edges(math.radians(58.0), 5)
+
+
+def controller(name: str = "v2") -> Controller:
+    params = {**config.compose([f"controller={'v2' if name == 'blind' else name}"]).controller, "name": name}
+    return make_controller(params, ROBOT.max_linear, ROBOT.max_angular, math.radians(29.0))
+
+
+def oracle(scan: LaserScanData) -> np.ndarray:
+    return laser_grid(scan, DISTANCES, EDGES, 1.0, ROBOT.radius)
+
+
+@pytest.fixture(scope="module")
+def export_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A small, untrained LeNet exported by the real export code at the camera's size."""
+    torch.manual_seed(0)
+    cfg = {"name": "lenet", "conv_channels": [4, 8], "kernel_size": 3, "dense_units": [16], "dropout": 0.0}
+    net = build_model(cfg, 16, 5, (64, 80), [120.0] * 3, [60.0] * 3)
+    model = TrainedModel(net=net.eval(), model_config=cfg, image_size=(64, 80), mean=[120.0] * 3,
+                         std=[60.0] * 3, distances=DISTANCES, range_edges=EDGES)
+    path = tmp_path_factory.mktemp("model") / "model.ts"
+    export_torchscript(path, model)
+    return path
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_scenarios_block_every_leg_and_repeat_from_the_seed(family: str) -> None:
+    scenario = make_scenario(family, 3, BASE, LOOP)
+    assert scenario == make_scenario(family, 3, BASE, LOOP)
+    prints = footprints_of(scenario.obstacles)
+    assert len(scenario.waypoints) == 4
+    assert all(segment_clearance(prints, a, b) < ROBOT.radius for a, b in legs(scenario.waypoints))
+    assert all(prints.clearance(x, y) >= LOOP.waypoint_clearance for x, y in scenario.waypoints)
+
+
+def test_laser_oracle_closes_the_loop_that_blind_cannot() -> None:
+    scenario = make_scenario("sparse", 1, BASE, LOOP)
+    results = {}
+    for arm in ("oracle", "blind"):
+        with Simulator(scenario.world(BASE), ROBOT, scenario.seed, start=scenario.start,
+                       extra_obstacles=scenario.obstacles) as sim:
+            if arm == "oracle":
+                results[arm] = run_episode(sim, scenario.goals, controller(), Simulator.scan, oracle, LIMITS,
+                                           ROBOT.radius)
+            else:
+                results[arm] = run_episode(sim, scenario.goals, controller("blind"), lambda s: None,
+                                           lambda _: None, LIMITS, ROBOT.radius)
+    assert results["oracle"].success and results["oracle"].collisions == 0
+    assert results["oracle"].min_clearance > 0
+    assert results["oracle"].path_length > scenario.loop_length
+    assert not results["blind"].success and results["blind"].collisions == 1
+
+
+def test_camera_path_runs_the_torchscript_export_within_budget(export_path: Path) -> None:
+    torch.set_num_threads(1)
+    model = load_export(export_path)
+    scenario = make_scenario("dense", 0, BASE, LOOP)
+    with Simulator(scenario.world(BASE), ROBOT, 0, start=scenario.start,
+                   extra_obstacles=scenario.obstacles) as sim:
+        result = run_episode(sim, scenario.goals, controller("v1"), lambda s: s.camera().rgb, model.predict,
+                             Limits(0.2, 4.0, 1, 0.3), ROBOT.radius)
+    assert len(result.step_ms) == len(result.step_cpu_ms) == 20
+    assert float(np.median(result.step_cpu_ms)) < 10.0  # inference + decision on one core
+
+
+def test_prototype_scores_hand_made_grids() -> None:
+    grid = np.zeros((16, 5))
+    grid[6:, 2] = 1.0
+    assert prototype.rise_row(grid, 0.5) == 6
+    assert prototype.rise_row(np.zeros((16, 5)), 0.5) == 16
+    left = np.zeros((16, 5))
+    left[:, 0] = 1.0
+    scenes = [prototype.Scene(Pose2D(0.0, 0.0, 0.0), (2.0, 0.7))]
+    assert prototype.score_ranges(left[None], left[None], scenes)["passed"]
+    assert not prototype.score_empty(np.full((4, 16, 5), 0.6), 0.5)["passed"]
+
+
+def test_heatmap_puts_the_farthest_row_on_top() -> None:
+    grid = np.zeros((16, 5))
+    grid[-1] = 1.0
+    image = heatmap(grid, 160, 100)
+    assert image[:10].mean() > image[-10:].mean()
+
+
+def stage_cfg(tmp_path: Path, export_path: Path, workers: int) -> DictConfig:
+    bags = tmp_path / "bags"
+    if not bags.exists():
+        write_synthetic_bag(bags, "run0")
+    return config.compose([
+        "drive.seeds=1", "drive.families=[sparse]", f"drive.model={export_path}", f"drive.bags={bags}",
+        f"drive.reports_dir={tmp_path / 'reports' / 'drive'}",
+        "drive.timeout_s=12", f"drive.workers={workers}", "drive.video.frames=20",
+        "drive.video.bag_frames=10",
+        "drive.prototype.empty_frames=2", "drive.prototype.distances=[1.5,2.5]",
+        "drive.prototype.range_distances=[2.0]",
+    ])
+
+
+def test_stage_writes_its_outputs_the_same_for_any_worker_count(tmp_path: Path, export_path: Path) -> None:
+    outputs = {}
+    for workers in (1, 2):
+        drive.run(stage_cfg(tmp_path, export_path, workers))
+        out = tmp_path / "reports" / "drive"
+        metrics = json.loads((out / "metrics.json").read_text())
+        outputs[workers] = ((out / "table.csv").read_text(), json.loads((out / "prototype.json").read_text()))
+    for key in ("camera_success_rate_sparse", "oracle_success_rate_sparse", "blind_success_rate_sparse",
+                "camera_collisions_sparse", "oracle_collisions_sparse", "blind_collisions_sparse",
+                "control_step_ms_mean", "control_step_ms_p95", "control_step_cpu_ms_mean"):
+        assert key in metrics, key
+    assert metrics["stage"]["wall_s"] > 0 and metrics["episodes"] == 3
+    assert metrics["blind_collisions_sparse"] == 1
+    assert set(outputs[1][1]) == {"unknown_obstacles", "empty_areas", "correct_distances", "correct_ranges"}
+    assert metrics["prototype_total"] == 4
+    assert outputs[1] == outputs[2]
+    for video in ("drive.mp4", "bag_predictions.mp4"):
+        assert (out / video).stat().st_size > 1000

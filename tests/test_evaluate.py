@@ -1,0 +1,106 @@
+"""Evaluation: per-cell AUC against sklearn, NaN for undefined cells, bootstrap, and the stage outputs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from datasetfactory import write_synthetic_dataset
+from omegaconf import OmegaConf
+from sklearn.metrics import roc_auc_score
+from test_train import tiny_cfg
+
+from pipeline import evaluate, train
+from pipeline.auc import bootstrap_auc, cell_auc, summarize, weighted_auc
+
+
+def test_cell_auc_equals_sklearn_and_is_nan_for_single_class_cells() -> None:
+    scores = np.array([0.2, 0.4, 0.6, 0.9, 0.3, 0.7])[:, None, None].repeat(3, axis=2)
+    labels = np.zeros((6, 1, 3), np.uint8)
+    labels[:, 0, 0] = [0, 0, 1, 1, 1, 0]   # mixed: a real AUC
+    labels[:, 0, 1] = 1                     # one class only
+    labels[:, 0, 2] = [0, 1, 0, 1, 0, 1]   # mixed, but the mask leaves one class
+    mask = np.ones((6, 1, 3), bool)
+    mask[[0, 1, 3, 5], 0, 0] = [True, True, True, False]
+    mask[[1, 3, 5], 0, 2] = False
+    cells = cell_auc(scores, labels, mask)
+    known = mask[:, 0, 0]
+    assert cells.auc[0, 0] == pytest.approx(roc_auc_score(labels[known, 0, 0], scores[known, 0, 0]))
+    assert math.isnan(cells.auc[0, 1]) and math.isnan(cells.auc[0, 2])
+    assert cells.nan_cells == [(0, 1), (0, 2)]
+    assert (cells.n_pos[0, 2], cells.n_neg[0, 2]) == (0, 3)
+
+
+def test_thesis_example_auc() -> None:
+    scores = np.array([0.2, 0.4, 0.6, 0.9])[:, None, None]
+    labels = np.array([0, 0, 1, 1], np.uint8)[:, None, None]
+    assert cell_auc(scores, labels, np.ones_like(labels, bool)).auc[0, 0] == 1.0
+    assert cell_auc(scores[::-1], labels, np.ones_like(labels, bool)).auc[0, 0] == 0.0
+
+
+def test_weighted_auc_with_unit_weights_is_sklearn_including_ties() -> None:
+    rng = np.random.default_rng(1)
+    scores = np.round(rng.random(200), 1)  # many ties
+    positive = rng.random(200) < 0.3
+    unit = weighted_auc(scores, positive, np.ones((1, 200)))[0]
+    assert unit == pytest.approx(roc_auc_score(positive, scores))
+    counts = rng.multinomial(200, np.full(200, 1 / 200), size=1)[0]
+    repeated = np.repeat(np.arange(200), counts)
+    expected = roc_auc_score(positive[repeated], scores[repeated])
+    assert weighted_auc(scores, positive, counts[None])[0] == pytest.approx(expected)
+
+
+def test_bootstrap_intervals_bracket_the_estimate_and_are_seeded() -> None:
+    rng = np.random.default_rng(2)
+    labels = (rng.random((300, 2, 2)) < 0.4).astype(np.uint8)
+    scores = labels * 0.3 + rng.random((300, 2, 2))
+    mask = rng.random((300, 2, 2)) < 0.9
+    labels[:, 1, 1] = 0  # a NaN cell must not poison the means
+    cells = cell_auc(scores, labels, mask)
+    boot = bootstrap_auc(scores, labels, mask, 100, np.random.default_rng(0))
+    summary = summarize(cells, boot)
+    assert summary.mean_ci[0] < summary.mean < summary.mean_ci[1]
+    assert summary.mean == pytest.approx(np.nanmean(cells.auc))
+    assert np.isfinite(summary.per_range[1]) and math.isnan(boot[0, 1, 1])
+    np.testing.assert_array_equal(boot, bootstrap_auc(scores, labels, mask, 100, np.random.default_rng(0)))
+
+
+@pytest.fixture(scope="module")
+def evaluated(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Train the tiny model on the synthetic dataset, then run the evaluate stage on its export."""
+    tmp = tmp_path_factory.mktemp("eval")
+    dataset = write_synthetic_dataset(tmp / "dataset.h5", frames=480)
+    cfg = tiny_cfg(tmp, dataset)
+    train.run(cfg)
+    OmegaConf.update(cfg, "evaluate", {
+        "dataset": str(dataset), "model_dir": str(tmp / "model"), "reports_dir": str(tmp / "evaluate"),
+        "bootstrap": 50, "roc_cells": [[0, 0], [3, 1], [5, 2]], "sample_frames": 3,
+    }, merge=True)
+    evaluate.run(cfg)
+    return tmp / "evaluate"
+
+
+def test_evaluate_writes_metrics_with_val_and_held_out_test_auc(evaluated: Path) -> None:
+    metrics = json.loads((evaluated / "metrics.json").read_text())
+    assert metrics["mean_auc_val"] > 0.8
+    low, high = metrics["mean_auc_val_ci95"]
+    assert low <= metrics["mean_auc_val"] <= high
+    assert metrics["test_unknown_auc_mean"] is not None and metrics["test_families"] == ["unknown"]
+    assert len(metrics["val"]["auc_per_range"]) == 3 and len(metrics["val"]["auc_per_distance"]) == 6
+    assert metrics["val"]["nan_cells"] == len(metrics["val"]["nan_cell_list"])
+    assert set(metrics["stage"]) >= {"wall_s", "throughput", "peak_rss_mib"}
+
+
+def test_evaluate_writes_per_cell_csv_roc_and_figures(evaluated: Path) -> None:
+    with open(evaluated / "auc.csv", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["split"] for r in rows} == {"val", "test_unknown"} and len(rows) == 2 * 6 * 3
+    assert set(rows[0]) == {"split", "distance_index", "distance", "range", "auc", "n_pos", "n_neg"}
+    header = (evaluated / "roc.csv").read_text().splitlines()[0]
+    assert header.startswith("fpr,tpr_d")
+    for name in ("auc_heatmap.png", "roc.png", "predictions.png"):
+        assert (evaluated / name).stat().st_size > 1000

@@ -1,0 +1,90 @@
+"""Model file and TorchScript export: same outputs, metadata round trip, clear errors on foreign files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from pipeline.errors import SchemaError
+from pipeline.model_io import (
+    MODEL_SCHEMA_VERSION,
+    TrainedModel,
+    export_torchscript,
+    load_export,
+    load_model,
+    save_model,
+)
+from pipeline.models import build_model, to_chw_float
+
+MODEL_CFG = {"name": "lenet", "conv_channels": [4, 8], "kernel_size": 3, "dense_units": [16], "dropout": 0.2}
+
+
+def trained_model() -> TrainedModel:
+    torch.manual_seed(0)
+    mean, std = [100.0, 110.0, 120.0], [50.0, 55.0, 60.0]
+    net = build_model(MODEL_CFG, 4, 3, (16, 20), mean, std)
+    return TrainedModel(net=net.eval(), model_config=MODEL_CFG, image_size=(16, 20), mean=mean, std=std,
+                        distances=np.linspace(0.0, 3.0, 4), range_edges=np.linspace(0.5, -0.5, 4),
+                        info={"best_epoch": 3})
+
+
+def frames(n: int = 5) -> np.ndarray:
+    return np.random.default_rng(0).integers(0, 256, (n, 16, 20, 3), dtype=np.uint8)
+
+
+def test_model_file_and_export_give_the_same_probabilities(tmp_path: Path) -> None:
+    model = trained_model()
+    save_model(tmp_path / "model.pt", model)
+    export_torchscript(tmp_path / "model.ts", model)
+    loaded, export = load_model(tmp_path / "model.pt"), load_export(tmp_path / "model.ts")
+    with torch.inference_mode():
+        from_file = torch.sigmoid(loaded.net(to_chw_float(torch.from_numpy(frames())))).numpy()
+    from_export = export.predict(frames())
+    assert from_export.shape == (5, 4, 3) and from_export.dtype == np.float32
+    np.testing.assert_allclose(from_export, from_file, atol=1e-6)
+    np.testing.assert_allclose(export.predict(frames()[0]), from_export[0], atol=1e-6)
+
+
+def test_metadata_round_trips(tmp_path: Path) -> None:
+    model = trained_model()
+    save_model(tmp_path / "model.pt", model)
+    export_torchscript(tmp_path / "model.ts", model)
+    loaded, export = load_model(tmp_path / "model.pt"), load_export(tmp_path / "model.ts")
+    assert loaded.mean == model.mean and loaded.std == model.std and loaded.info == {"best_epoch": 3}
+    assert (loaded.positions, loaded.ranges, loaded.image_size) == (4, 3, (16, 20))
+    np.testing.assert_array_equal(export.distances, model.distances)
+    np.testing.assert_array_equal(export.range_edges, model.range_edges)
+    assert export.image_size == (16, 20)
+
+
+def test_model_file_loads_with_weights_only(tmp_path: Path) -> None:
+    save_model(tmp_path / "model.pt", trained_model())
+    payload = torch.load(tmp_path / "model.pt", weights_only=True)
+    assert payload["schema_version"] == MODEL_SCHEMA_VERSION
+
+
+def test_wrong_schema_version_is_rejected_clearly(tmp_path: Path) -> None:
+    save_model(tmp_path / "model.pt", trained_model())
+    payload = torch.load(tmp_path / "model.pt", weights_only=True)
+    payload["schema_version"] = MODEL_SCHEMA_VERSION + 1
+    torch.save(payload, tmp_path / "model.pt")
+    with pytest.raises(SchemaError, match=r"schema version 2, this code reads version 1; re-run the train"):
+        load_model(tmp_path / "model.pt")
+
+
+@pytest.mark.parametrize("content", [b"not a model", None])
+def test_foreign_or_missing_files_are_schema_errors(tmp_path: Path, content: bytes | None) -> None:
+    for name, loader in (("model.pt", load_model), ("model.ts", load_export)):
+        if content is not None:
+            (tmp_path / name).write_bytes(content)
+        with pytest.raises(SchemaError, match=name):
+            loader(tmp_path / name)
+
+
+def test_export_rejects_frames_of_another_size(tmp_path: Path) -> None:
+    export_torchscript(tmp_path / "model.ts", trained_model())
+    with pytest.raises(ValueError, match=r"\(N, 16, 20, 3\)"):
+        load_export(tmp_path / "model.ts").predict(np.zeros((1, 32, 40, 3), np.uint8))

@@ -1,0 +1,285 @@
+"""The report stage: report.md/.tex from fixture outputs, the monitoring checks, the experiment table."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from omegaconf import DictConfig
+from reportfixtures import healthy_metrics, write_reports
+
+from pipeline import config, report, report_compare, report_sections
+from pipeline.errors import PipelineError
+from pipeline.report_compare import Experiment, comparison_table, differing_parameters, parse_experiments
+from pipeline.report_document import Document, Section, Table
+from pipeline.report_inputs import RunOutputs
+from pipeline.report_latex import escape_latex, render_latex
+from pipeline.report_markdown import escape_markdown
+from pipeline.report_monitoring import (
+    acquisition_incidents,
+    acquisition_speed,
+    bottleneck,
+    class_imbalance,
+    monitor_run,
+    overfitting,
+    single_class_cells,
+    underfitting,
+    unknown_labels,
+)
+
+# Captured from a real `dvc exp show --json`: a baseline and two experiments on it.
+EXP_SHOW_FIXTURE = Path(__file__).parent / "fixtures" / "dvc_exp_show.json"
+SECTIONS = (
+    "Run", "Monitoring warnings", "Parameters", "Dataset", "Training", "Evaluation", "Prototype tests",
+    "Controller", "Stage timings and throughput",
+)
+MD_LINK = re.compile(r"\]\(([^)\s]+)\)")
+TEX_LINK = re.compile(r"\\(?:includegraphics(?:\[[^\]]*\])?|href)\{([^}]+)\}")
+
+
+@pytest.fixture(scope="module")
+def cfg() -> DictConfig:
+    return config.compose()
+
+
+def _build(cfg: DictConfig, reports: Path) -> tuple[str, str]:
+    report.write_document(report.build_report(cfg, RunOutputs(reports)), reports, "report")
+    return (reports / "report.md").read_text(), (reports / "report.tex").read_text()
+
+
+def _linked_files(md: str, tex: str) -> list[str]:
+    return MD_LINK.findall(md) + TEX_LINK.findall(tex)
+
+
+def test_report_from_fixture_outputs_has_every_section_and_no_dead_link(
+    cfg: DictConfig, tmp_path: Path
+) -> None:
+    reports = write_reports(tmp_path)
+    md, tex = _build(cfg, reports)
+    for title in SECTIONS:
+        assert f"\n## {title}\n" in md
+        assert f"\\section{{{escape_latex(title)}}}" in tex
+    for group in report_sections.PARAMETER_GROUPS:
+        assert f"\n### {group}\n" in md and f"\\subsection{{{group}}}" in tex
+    links = _linked_files(md, tex)
+    assert "train/loss.png" in links and "evaluate/auc_heatmap.png" in links and "drive/drive.mp4" in links
+    for link in links:
+        assert not link.startswith(("http:", "https:", "/")), link
+        assert (reports / link).is_file(), link
+    assert "No bottleneck or anomaly found by the checks: bottleneck, acquisition speed," in md
+    assert "0.87 \\[0.84, 0.9\\]" in md  # the mean AUC with its interval
+    assert "steps\\_per\\_epoch" in tex and "steps_per_epoch" not in tex  # parameter names escaped
+    assert "| unknown | false |" in md and "*distances: cases*" in md  # the prototype tests and their cases
+
+
+def test_missing_figures_and_stages_are_explained_not_linked(cfg: DictConfig, tmp_path: Path) -> None:
+    reports = write_reports(tmp_path, without=["evaluate/auc_heatmap.png", "train", "drive/drive.mp4"])
+    md, tex = _build(cfg, reports)
+    for link in _linked_files(md, tex):
+        assert (reports / link).is_file(), link
+    assert "reports/evaluate/auc\\_heatmap.png not found" in md
+    assert "reports/train/metrics.json: not found" in md
+    assert "overfitting: reports/train/loss.csv: not found" in md  # the check says why it did not run
+    assert "reports/drive/drive.mp4 not found" in md
+
+
+def test_empty_reports_folder_still_gives_a_report(cfg: DictConfig, tmp_path: Path) -> None:
+    md, tex = _build(cfg, tmp_path / "reports")
+    assert all(f"\n## {title}\n" in md for title in SECTIONS)
+    assert "*No check had the data it needs.*" in md
+    assert _linked_files(md, tex) == []
+
+
+def test_malformed_metrics_say_why(cfg: DictConfig, tmp_path: Path) -> None:
+    reports = write_reports(tmp_path, changes={"extract": {"labels": {"unknown_fraction_per_distance": 3}}})
+    (reports / "acquire" / "metrics.json").write_text("{not json")
+    md, _ = _build(cfg, reports)
+    assert "reports/acquire/metrics.json: not valid JSON" in md
+    assert "unknown labels: unexpected value" in md
+    missing_key = "reports/extract/metrics.json \\[labels.positive\\_rate\\_per\\_range\\]: no such metric"
+    assert f"class imbalance: {missing_key}" in md
+
+
+def test_monitoring_warnings_reach_the_report(cfg: DictConfig, tmp_path: Path) -> None:
+    val = {**healthy_metrics()["evaluate"]["val"], "nan_cells": 1, "nan_cell_list": [[0, 2]]}
+    reports = write_reports(tmp_path, changes={"acquire": {"collisions": 3}, "evaluate": {"val": val}})
+    md, _ = _build(cfg, reports)
+    assert "3 collisions while recording" in md
+    assert "1 cells of the val split have a NaN AUC (one class only): (0, 2)" in md
+    overfit = [(0.5, 0.45), (0.3, 0.3), (0.2, 0.3), (0.1, 0.32), (0.05, 0.35)]
+    md, _ = _build(cfg, write_reports(tmp_path / "overfit", losses=overfit))
+    assert "overfitting: the generalization error rose from 0.1 to 0.3 over the last 3 epochs" in md
+
+
+@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
+def test_latex_report_compiles(cfg: DictConfig, tmp_path: Path) -> None:
+    reports = write_reports(tmp_path, without=["evaluate/roc.png"])
+    special = cfg.copy()
+    special.report.title = r"Run #1: 50% of safe_d & {x} ~ ^ <a|b> \ é"
+    _build(special, reports)
+    result = subprocess.run(
+        ["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "report.tex"],
+        cwd=reports, capture_output=True, text=True, timeout=60,
+    )
+    assert result.returncode == 0, result.stdout[-3000:]
+    assert (reports / "report.pdf").stat().st_size > 0
+
+
+def test_escape_latex_makes_every_special_character_literal() -> None:
+    assert escape_latex("safe_d & 50% #1 $x {y}") == r"safe\_d \& 50\% \#1 \$x \{y\}"
+    assert escape_latex("~^") == r"\textasciitilde{}\textasciicircum{}"
+    assert escape_latex(r"a<b>c|d\e") == r"a$<$b$>$c$|$d$\backslash$e"
+    assert escape_latex("é ° →") == "é ° ?"  # Latin-1 is set by pdflatex; other characters are not
+
+
+def test_latex_tables_wrap_long_cells_instead_of_running_off_the_page() -> None:
+    table = Table(["bag", "reason"], [["dense-w000-r01", "topic '/scan_raw' not found; " * 4]])
+    tex = render_latex(Document("t", [Section("s", [table])]))
+    assert r"\begin{longtable}{lp{0.4\linewidth}}" in tex
+
+
+def test_escape_markdown_keeps_parameter_names_and_tables_intact() -> None:
+    assert escape_markdown("safe_d | *x*") == r"safe\_d \| \*x\*"
+
+
+def test_git_revision_outside_a_repository_is_unknown(tmp_path: Path) -> None:
+    assert report.git_revision(tmp_path).startswith("unknown")
+
+
+def test_experiment_name_comes_from_dvc(cfg: DictConfig, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("DVC_EXP_NAME", "lr-high")
+    assert ("experiment", "lr-high") in report.run_identity(cfg)
+    monkeypatch.delenv("DVC_EXP_NAME")
+    assert ("experiment", "workspace") in report.run_identity(cfg)
+
+
+# --- monitoring checks: each with numbers that trigger it and numbers that do not ---
+
+def test_bottleneck() -> None:
+    (finding,) = bottleneck({"acquire": 80.0, "train": 20.0}, max_share=0.5)
+    assert "acquire takes 80%" in finding.observed and "acquire.workers" in finding.advice
+    assert bottleneck({"acquire": 40.0, "train": 35.0, "drive": 25.0}, max_share=0.5) == []
+    assert bottleneck({}, max_share=0.5) == []
+
+
+def test_acquisition_speed() -> None:
+    (finding,) = acquisition_speed(5.0, 10.0, min_efficiency=0.7)
+    assert "50% of its measured limit" in finding.observed
+    assert acquisition_speed(8.0, 10.0, min_efficiency=0.7) == []
+    assert acquisition_speed(float("nan"), 10.0, min_efficiency=0.7) == []
+
+
+def test_acquisition_incidents() -> None:
+    collisions, timeouts = acquisition_incidents(2, {"2": 3, "5": 2, "6": 0})
+    assert "2 collisions" in collisions.observed
+    assert "5 states ended by their timeout (state 2: 3, state 5: 2)" in timeouts.observed
+    assert acquisition_incidents(0, {}) == [] and acquisition_incidents(0, {"2": 0}) == []
+
+
+def test_unknown_labels() -> None:
+    (finding,) = unknown_labels([0.1, 0.35, 0.6], max_fraction=0.3)
+    assert "2 of 3 distances" in finding.observed and "60% at distance index 2" in finding.observed
+    assert unknown_labels([0.1, 0.3], max_fraction=0.3) == []
+
+
+def test_single_class_cells() -> None:
+    (finding,) = single_class_cells("val", [[0, 4], [1, 4]])
+    assert "2 cells of the val split have a NaN AUC (one class only): (0, 4), (1, 4)" in finding.observed
+    many = single_class_cells("test_unknown", [[k, 4] for k in range(10)])[0].observed
+    assert many.endswith("(3, 4) and 6 more")
+    assert single_class_cells("val", []) == []
+
+
+def test_class_imbalance() -> None:
+    rare, common = class_imbalance([0.01, 0.2, 0.6], low=0.02, high=0.5)
+    assert "range 0 is positive in 1.0%" in rare.observed
+    assert "range 2 is positive in 60.0%" in common.observed
+    assert class_imbalance([0.02, 0.2, 0.5, None], low=0.02, high=0.5) == []  # None: no known label
+
+
+def test_overfitting() -> None:
+    val = [0.3, 0.25, 0.24, 0.25, 0.27]
+    rising = [0.0, 0.01, 0.02, 0.05, 0.08]
+    (finding,) = overfitting(rising, val, epochs=3, min_rise=0.05)
+    assert "rose from 0.02 to 0.08 over the last 3 epochs" in finding.observed
+    assert overfitting([0.0, 0.01, 0.01, 0.011, 0.01], val, epochs=3, min_rise=0.05) == []  # levelled off
+    assert overfitting(rising[:2], val[:2], epochs=3, min_rise=0.05) == []  # too few epochs to judge
+
+
+def test_underfitting() -> None:
+    (finding,) = underfitting([0.5, 0.4, 0.3, 0.2], epochs=3, min_drop=0.05)
+    assert "still fell from 0.4 to 0.2" in finding.observed and "train.epochs" in finding.advice
+    assert underfitting([0.5, 0.3, 0.3, 0.295], epochs=3, min_drop=0.05) == []
+    assert underfitting([0.5, 0.4, float("nan")], epochs=3, min_drop=0.05) == []
+
+
+def test_monitor_run_on_a_healthy_fixture_finds_nothing(cfg: DictConfig, tmp_path: Path) -> None:
+    monitoring = monitor_run(RunOutputs(write_reports(tmp_path)), cfg.report.checks)
+    assert monitoring.findings == [] and monitoring.skipped == [] and len(monitoring.ran) == 9
+
+
+# --- experiment comparison ---
+
+def test_parse_experiments_from_real_dvc_exp_show_output() -> None:
+    experiments = parse_experiments(json.loads(EXP_SHOW_FIXTURE.read_text()))
+    assert [e.name for e in experiments] == ["master", "positions-31", "lr-high"]
+    assert [e.is_baseline for e in experiments] == [True, False, False]
+    lr_high = experiments[2]
+    assert lr_high.params["train.lr"] == 0.001 and lr_high.metric("extract", "frames.kept") == 1600
+    assert lr_high.metric("evaluate", "mean_auc_val_ci95") is None  # DVC leaves list metrics out
+    assert differing_parameters(experiments) == ["extract.positions", "train.lr"]
+
+
+def test_comparison_table_sorts_by_mean_auc_and_marks_the_best() -> None:
+    table = comparison_table(parse_experiments(json.loads(EXP_SHOW_FIXTURE.read_text())))
+    assert table.header == [
+        "experiment", "extract.positions", "train.lr", "frames kept", "mean AUC val", "mean AUC unknown",
+        "success dense",
+    ]
+    assert table.rows[0] == ["lr-high (best)", "16", "0.001", "1600", "0.8", "0.616", "0.66"]
+    assert [row[0] for row in table.rows[1:]] == ["master", "positions-31"]
+
+
+def test_experiments_without_auc_sort_last_and_are_never_best() -> None:
+    def experiment(name: str, auc: float | None) -> Experiment:
+        return Experiment(name, name, False, {"train.lr": len(name)}, {"evaluate": {"mean_auc_val": auc}})
+
+    table = comparison_table([experiment("a", None), experiment("bb", float("nan")), experiment("ccc", 0.6)])
+    assert [row[0] for row in table.rows] == ["ccc (best)", "a", "bb"]
+    assert [row[0] for row in comparison_table([experiment("a", None)]).rows] == ["a"]
+
+
+def test_workspace_is_listed_only_when_there_is_nothing_else() -> None:
+    entries = json.loads(EXP_SHOW_FIXTURE.read_text())
+    assert [e.name for e in parse_experiments(entries[:1])] == ["workspace"]
+    failed = {**entries[1], "error": {"type": "ReproductionError", "msg": "failed"}, "experiments": None}
+    assert parse_experiments([failed]) == []
+
+
+def test_compare_command_writes_tables_and_takes_hydra_overrides(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(report, "REPORTS_DIR", tmp_path)
+    monkeypatch.setattr(report_compare, "dvc_exp_show", lambda root: json.loads(EXP_SHOW_FIXTURE.read_text()))
+    report.main(["pipeline.report", "compare", "report.title=Batch 6"])  # `compare` is no Hydra override
+    md = (tmp_path / "compare.md").read_text()
+    assert md.startswith("# Batch 6: experiments") and "| lr-high (best) |" in md
+    assert "train.lr" in (tmp_path / "compare.tex").read_text()
+
+
+def test_dvc_exp_show_outside_a_dvc_repository_is_a_pipeline_error(tmp_path: Path) -> None:
+    with pytest.raises(PipelineError, match=r"dvc exp show --json` failed"):
+        report_compare.dvc_exp_show(tmp_path)
+
+
+def test_stage_command_runs_with_overrides(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    reports = write_reports(tmp_path)
+    monkeypatch.setattr(report, "REPORTS_DIR", reports)
+    monkeypatch.setattr(sys, "argv", ["pipeline.report", "report.title=Tiny run"])
+    report.main(sys.argv)
+    assert (reports / "report.md").read_text().startswith("# Tiny run\n")

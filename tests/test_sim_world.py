@@ -1,0 +1,106 @@
+"""Seeded worlds: families, determinism, build time, footprint queries, textures."""
+
+from __future__ import annotations
+
+import colorsys
+import math
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sim.bullet import connect, p
+from sim.params import WorldSpec
+from sim.textures import KNOWN_HUES, UNKNOWN_HUES
+from sim.world import ObstacleSpec, World, build_world, placed_footprint
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def spec(family: str, seed: int = 3) -> WorldSpec:
+    return WorldSpec.from_dict(yaml.safe_load((CONF / "world" / f"{family}.yaml").read_text()), seed)
+
+
+@pytest.fixture
+def client() -> Iterator[int]:
+    cid = connect()
+    yield cid
+    p.disconnect(physicsClientId=cid)
+
+
+def summary(world: World) -> list[tuple]:
+    return [(o.shape, o.x, o.y, o.spec.size, o.spec.rgba, o.spec.texture) for o in world.obstacles]
+
+
+@pytest.mark.parametrize("family", ["sparse", "dense", "unknown"])
+def test_build_is_fast_seeded_and_in_range(client: int, family: str) -> None:
+    start = time.perf_counter()
+    world = build_world(client, spec(family))
+    assert time.perf_counter() - start < 0.3 * 3  # 0.3 s budget, slack for a loaded test machine
+    lo, hi = spec(family).obstacle_count
+    assert lo - 2 <= len(world.obstacles) <= hi  # a crowded draw may drop a couple
+    other = connect()
+    try:
+        assert summary(build_world(other, spec(family))) == summary(world)
+        assert summary(build_world(other, spec(family, seed=4))) != summary(world)
+    finally:
+        p.disconnect(physicsClientId=other)
+    for o in world.obstacles:
+        assert o.spec.height >= 0.6  # seen by the laser (0.1 m) and by the camera at safe_d
+        polygons, circles = placed_footprint(o.spec)
+        inner = polygons[0].mean(axis=0) if polygons else circles[0][:2]
+        assert world.clearance(*inner) < 0.0  # its footprint is in the free-space queries
+
+
+def test_family_shape_sets() -> None:
+    shapes = {}
+    for family in ("sparse", "dense", "unknown"):
+        cid = connect()
+        worlds = [build_world(cid, spec(family, seed)) for seed in range(3)]
+        shapes[family] = {o.shape for world in worlds for o in world.obstacles}
+        p.disconnect(physicsClientId=cid)
+    assert shapes["sparse"] <= {"box", "cylinder"}
+    assert {"brick_wall", "wall"} <= shapes["dense"]
+    assert shapes["unknown"].isdisjoint(shapes["sparse"] | shapes["dense"])
+
+
+def hue_band(rgba: tuple[float, ...]) -> str:
+    h, s, _ = colorsys.rgb_to_hsv(*rgba[:3])
+    deg = h * 360.0
+    if s < 0.05:
+        return "grey"
+    if any(lo - 1 <= deg <= hi + 1 for lo, hi in UNKNOWN_HUES):
+        return "unknown"
+    return "known" if any(lo - 1 <= deg <= hi + 1 for lo, hi in KNOWN_HUES) else "other"
+
+
+def test_unknown_palette_is_disjoint(client: int) -> None:
+    worlds = [build_world(client, spec(family)) for family in ("sparse", "dense")]
+    known = [hue_band(o.spec.rgba) for world in worlds for o in world.obstacles]
+    unknown = [hue_band(o.spec.rgba) for o in build_world(client, spec("unknown")).obstacles]
+    assert set(known) <= {"known", "grey"}
+    assert set(unknown) == {"unknown"}
+
+
+def test_clearance_and_free_space_of_a_placed_box(client: int) -> None:
+    world = build_world(client, WorldSpec(family="sparse", seed=0, obstacle_count=(0, 0)),
+                        extra_obstacles=(ObstacleSpec("box", 2.0, 1.0, (1.0, 0.4), yaw=math.pi / 2),))
+    (box,) = world.obstacles
+    assert box.radius == pytest.approx(math.hypot(0.5, 0.2))
+    assert world.clearance(2.0, 1.0) == pytest.approx(-0.2)  # inside: depth to the nearest side
+    assert world.clearance(2.5, 1.0) == pytest.approx(0.3)  # box turned by 90 deg: 0.2 m half-width in x
+    assert world.clearance(2.0, 2.0) == pytest.approx(0.5)
+    assert world.is_free(3.0, 1.0, 0.5) and not world.is_free(2.6, 1.0, 0.5)
+    half = world.spec.arena_size / 2
+    assert world.clearance(half - 0.1, 0.0) == pytest.approx(0.1)  # the arena wall
+
+
+def test_texture_cache_is_deterministic(client: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("SIM_TEXTURE_CACHE", str(tmp_path))
+    first = summary(build_world(client, spec("dense")))
+    files = sorted(f.name for f in tmp_path.iterdir())
+    assert files and all(f.endswith(".png") for f in files)  # no temporaries left behind
+    assert summary(build_world(client, spec("dense"))) == first
+    assert sorted(f.name for f in tmp_path.iterdir()) == files

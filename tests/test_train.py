@@ -1,0 +1,165 @@
+"""Training: masked loss, label-consistent flip augmentation, and a tiny run that learns, reproducibly."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from datasetfactory import write_synthetic_dataset
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline import config
+from pipeline.auc import mean_auc
+from pipeline.augment import Augmentation, Augmenter, flip_horizontal
+from pipeline.dataset import read_dataset
+from pipeline.errors import ConfigError
+from pipeline.losses import masked_loss
+from pipeline.model_io import EXPORT_FILE, MODEL_FILE, load_export, load_model
+from pipeline.train import run
+
+
+def tiny_cfg(tmp_path: Path, dataset: Path, **train: object) -> DictConfig:
+    """The real composition, shrunk to a model and schedule that learn the synthetic data in seconds."""
+    cfg = config.compose()
+    OmegaConf.update(cfg, "model", {"conv_channels": [8, 16], "dense_units": [32]}, merge=True)
+    OmegaConf.update(cfg, "train", {
+        "dataset": str(dataset), "model_dir": str(tmp_path / "model"),
+        "reports_dir": str(tmp_path / "reports"),
+        "epochs": 3, "steps_per_epoch": 30, "batch_size": 32, "lr": 2e-3, "device": "cpu", **train,
+    }, merge=True)
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def dataset_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_synthetic_dataset(tmp_path_factory.mktemp("data") / "dataset.h5", frames=480)
+
+
+@pytest.mark.parametrize("kind", ["mse", "bce"])
+def test_masked_target_changes_neither_loss_nor_gradient(kind: str) -> None:
+    logits = torch.randn(4, 3, 2, requires_grad=True)
+    labels = torch.randint(0, 2, (4, 3, 2), dtype=torch.uint8)
+    mask = torch.rand(4, 3, 2) > 0.4
+    mask[0, 0, 0] = False
+    flipped = labels.clone()
+    flipped[0, 0, 0] = 1 - flipped[0, 0, 0]
+    loss_a = masked_loss(logits, labels, mask, kind)
+    (grad_a,) = torch.autograd.grad(loss_a, logits)
+    loss_b = masked_loss(logits, flipped, mask, kind)
+    (grad_b,) = torch.autograd.grad(loss_b, logits)
+    assert torch.equal(loss_a, loss_b)
+    assert torch.equal(grad_a, grad_b)
+    assert grad_a[0, 0, 0] == 0
+
+
+def test_loss_is_averaged_over_known_labels_only() -> None:
+    logits = torch.zeros(1, 2, 2)  # sigmoid 0.5 everywhere: squared error 0.25 per cell
+    labels = torch.tensor([[[1, 0], [0, 0]]], dtype=torch.uint8)
+    mask = torch.tensor([[[True, False], [False, False]]])
+    assert masked_loss(logits, labels, mask, "mse").item() == pytest.approx(0.25)
+    assert masked_loss(logits, labels, torch.zeros_like(mask), "mse").item() == 0.0
+
+
+def obstacle_on_the_left(n: int, ranges: int = 4) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    images = torch.zeros(n, 8, 16, 3, dtype=torch.uint8)  # uint8 (N, H, W, 3), as the dataset stores them
+    images[:, :, :4] = 200
+    labels = torch.zeros(n, 3, ranges, dtype=torch.uint8)
+    labels[:, :, 0] = 1
+    mask = torch.ones(n, 3, ranges, dtype=torch.bool)
+    mask[:, 0, 0] = False  # an unknown cell must travel with its label
+    return images, labels, mask
+
+
+def test_flip_moves_left_obstacle_and_column_zero_to_the_right() -> None:
+    images, labels, mask = obstacle_on_the_left(1)
+    out_images, out_labels, out_mask = flip_horizontal(images, labels, mask, torch.tensor([True]))
+    assert out_images[:, :, -4:].min() == 200 and out_images[:, :, :-4].max() == 0
+    assert out_labels[0, :, -1].all() and not out_labels[0, :, :-1].any()
+    assert not out_mask[0, 0, -1] and out_mask[0, 0, 0]
+
+
+def test_random_flip_keeps_every_frame_consistent_with_its_labels() -> None:
+    images, labels, mask = obstacle_on_the_left(64)
+    augmenter = Augmenter(Augmentation(flip=True), (8, 16, 3), 64, torch.Generator().manual_seed(0))
+    out_images, out_labels, out_mask = augmenter(images, labels, mask)
+    assert out_images.shape == (64, 3, 8, 16)  # float (N, 3, H, W) for the network
+    obstacle_right = out_images[:, :, :, -4:].mean(dim=(1, 2, 3)) > 100
+    assert 0 < obstacle_right.sum() < 64  # both cases occur
+    assert torch.equal(out_labels[:, 1, -1].bool(), obstacle_right)
+    assert torch.equal(out_labels[:, 1, 0].bool(), ~obstacle_right)
+    assert torch.equal(~out_mask[:, 0, -1], obstacle_right)
+
+
+def test_colour_and_noise_stay_in_pixel_range() -> None:
+    images, labels, mask = obstacle_on_the_left(8)
+    augmenter = Augmenter(Augmentation(color_gain=0.5, noise_std=50.0), (8, 16, 3), 8,
+                          torch.Generator().manual_seed(0))
+    out, out_labels, _ = augmenter(images, labels, mask)
+    assert out.min() >= 0 and out.max() <= 255
+    assert not torch.equal(out, images.permute(0, 3, 1, 2).float())
+    assert torch.equal(out_labels, labels)
+
+
+def test_tiny_run_learns_and_is_deterministic(tmp_path: Path, dataset_path: Path) -> None:
+    """Two runs of one seed give the same weights, even when the second runs the lr range test first."""
+    run(tiny_cfg(tmp_path / "a", dataset_path))
+    run(tiny_cfg(tmp_path / "b", dataset_path, lr_range_test=True,
+                 lr_range={"min_lr": 1e-5, "max_lr": 1.0, "steps": 20}))
+    reports = tmp_path / "a" / "reports"
+    assert (reports / "loss.csv").read_text() == (tmp_path / "b" / "reports" / "loss.csv").read_text()
+    first, second = (load_model(tmp_path / r / "model" / MODEL_FILE) for r in ("a", "b"))
+    for key, value in first.net.state_dict().items():
+        assert torch.equal(value, second.net.state_dict()[key]), key
+    dataset = read_dataset(dataset_path)
+    val = dataset.split_indices("val")
+    probs = load_export(tmp_path / "a" / "model" / EXPORT_FILE).predict(dataset.images[val])
+    assert mean_auc(probs, dataset.labels[val], dataset.mask[val]) > 0.8
+    metrics = json.loads((reports / "metrics.json").read_text())
+    assert 1 <= metrics["best_epoch"] <= 3 and metrics["samples_per_s"] > 0
+    assert set(metrics["stage"]) >= {"wall_s", "throughput", "peak_rss_mib"}
+    header = (reports / "loss.csv").read_text().splitlines()[0]
+    assert header == "epoch,train_loss,val_loss,generalization_error"
+    assert (reports / "loss.png").exists() and (reports / "generalization.png").exists()
+    lr_reports = tmp_path / "b" / "reports"
+    assert json.loads((lr_reports / "metrics.json").read_text())["lr_range_suggested_lr"] > 0
+    assert (lr_reports / "lr_range.png").exists()
+    assert (lr_reports / "lr_range.csv").read_text().startswith("lr,loss,smoothed_loss")
+
+
+def test_selection_on_val_auc(tmp_path: Path, dataset_path: Path) -> None:
+    run(tiny_cfg(tmp_path, dataset_path, epochs=2, steps_per_epoch=10, select_on="val_auc"))
+    metrics = json.loads((tmp_path / "reports" / "metrics.json").read_text())
+    assert 0.5 < metrics["best_val_auc"] <= 1.0
+
+
+def test_training_never_reads_the_test_split(tmp_path: Path, dataset_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    from pipeline.dataset import Dataset
+
+    asked = []
+    original = Dataset.split_indices
+
+    def recording(self: Dataset, split: str) -> np.ndarray:
+        asked.append(split)
+        return original(self, split)
+
+    monkeypatch.setattr(Dataset, "split_indices", recording)
+    run(tiny_cfg(tmp_path, dataset_path, epochs=1, steps_per_epoch=2))
+    assert "test" not in asked
+
+
+def test_too_large_dataset_is_refused_with_the_limit_named(tmp_path: Path, dataset_path: Path) -> None:
+    with pytest.raises(ConfigError, match="max_dataset_mib"):
+        run(tiny_cfg(tmp_path, dataset_path, max_dataset_mib=0.1))
+
+
+def test_normalization_is_the_train_split_statistics(tmp_path: Path, dataset_path: Path) -> None:
+    run(tiny_cfg(tmp_path, dataset_path, epochs=1, steps_per_epoch=1))
+    model = load_model(tmp_path / "model" / MODEL_FILE)
+    dataset = read_dataset(dataset_path)
+    pixels = dataset.images[dataset.split_indices("train")].reshape(-1, 3).astype(np.float64)
+    np.testing.assert_allclose(model.mean, pixels.mean(axis=0), rtol=1e-6)
+    np.testing.assert_allclose(model.std, pixels.std(axis=0), rtol=1e-5)
