@@ -34,6 +34,7 @@ from pipeline.labels import (
     match_distances,
     obstacle_table,
     range_edges,
+    within_recording,
 )
 from pipeline.monitor import StageMonitor, write_json
 from pipeline.preview import write_preview
@@ -89,6 +90,7 @@ class LabelledRun:
     pose: np.ndarray
     labels: np.ndarray
     mask: np.ndarray
+    within_recording: np.ndarray  # (N, P): the run goes on for d_k (see labels.within_recording)
     images: np.ndarray | None
     dropped: int  # anchors without a scan or odometry within the sync tolerance
     dropped_by_reason: dict[str, int]
@@ -128,11 +130,13 @@ def _label(contents: BagContents, settings: ExtractSettings, anchor: str, anchor
                                    odometry.pose[sample_odom], progress[sample_odom], settings.distances,
                                    settings.tolerances)
     labels, mask = gather_labels(table[samples["scan"].to_numpy()], index, valid)
+    reachable = within_recording(progress[anchor_odom], first, progress[sample_odom], settings.distances,
+                                 settings.tolerances.forward)
     images = None
     if anchor == "camera" and contents.camera is not None:
         images = contents.camera.images[anchors["camera"].to_numpy()]
     return LabelledRun(stamps=anchor_time, pose=odometry.pose[anchor_odom], labels=labels, mask=mask,
-                       images=images, dropped=len(anchor_stamps) - len(anchors),
+                       within_recording=reachable, images=images, dropped=len(anchor_stamps) - len(anchors),
                        dropped_by_reason=dropped, mount_yaw=mount_yaw)
 
 
@@ -181,6 +185,8 @@ class _Statistics:
         self.dropped_frames = 0
         self.known = np.zeros((positions, ranges), dtype=np.int64)
         self.positive = np.zeros((positions, ranges), dtype=np.int64)
+        self.within_recording = np.zeros(positions, dtype=np.int64)
+        self.placed = np.zeros(positions, dtype=np.int64)  # known among those within the recording
         self.dropped: dict[str, int] = {}
         self.duplicate_messages: dict[str, int] = {}
 
@@ -188,6 +194,8 @@ class _Statistics:
         self.frames += len(run.labels)
         self.dropped_frames += run.dropped
         self.known += run.mask.sum(axis=0)
+        self.within_recording += run.within_recording.sum(axis=0)
+        self.placed += (run.within_recording & run.mask[:, :, 0]).sum(axis=0)
         self.positive += (run.labels.astype(bool) & run.mask).sum(axis=0)
         for key, value in run.dropped_by_reason.items():
             self.dropped[key] = self.dropped.get(key, 0) + value
@@ -199,8 +207,13 @@ class _Statistics:
             cell_rate = self.positive / self.known
             range_rate = self.positive.sum(axis=0) / self.known.sum(axis=0)
         unknown = 1.0 - self.known[:, 0] / max(self.frames, 1)
+        beyond = 1.0 - self.within_recording / max(self.frames, 1)
+        unplaced = 1.0 - self.placed / np.maximum(self.within_recording, 1)
         return {
             "unknown_fraction_per_distance": [round(float(u), 4) for u in unknown],
+            # Of those: the run had ended (structural), and odometry failed the tolerances.
+            "beyond_recording_fraction_per_distance": [round(float(b), 4) for b in beyond],
+            "unplaced_fraction_per_distance": [round(float(u), 4) for u in unplaced],
             "positive_rate_per_cell": _rounded(cell_rate),
             "positive_rate_per_range": _rounded(range_rate),
             "positive_rate": round(float(self.positive.sum() / max(self.known.sum(), 1)), 4),

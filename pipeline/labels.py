@@ -140,6 +140,21 @@ def match_distances(
     return index, valid
 
 
+def within_recording(anchor_progress: np.ndarray, first_sample: np.ndarray, sample_progress: np.ndarray,
+                     distances: np.ndarray, forward_tolerance: float) -> np.ndarray:
+    """(N, P) bool: the recording goes on for at least d_k past anchor i (within the forward tolerance).
+
+    An unknown label outside this set is structural (the run ended at P_g before d_k), not a
+    failure of the odometry to place the sample; monitoring tells the two apart.
+    """
+    n, m = len(anchor_progress), len(sample_progress)
+    if m == 0 or n == 0:
+        return np.zeros((n, len(distances)), dtype=bool)
+    ceiling = np.maximum.accumulate(sample_progress[::-1])[::-1]  # most progress from each sample on
+    furthest = ceiling[np.clip(first_sample, 0, m - 1)] - anchor_progress
+    return (furthest[:, None] >= distances[None, :] - forward_tolerance) & (first_sample < m)[:, None]
+
+
 def gather_labels(table: np.ndarray, index: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """labels (N, P, R) uint8 from the per-sample obstacle table, 0 where unknown; mask (N, P, R) bool."""
     mask = np.repeat(valid[:, :, None], table.shape[1], axis=2)

@@ -90,15 +90,19 @@ def acquisition_incidents(collisions: int, state_timeouts: Mapping[str, int]) ->
     return findings
 
 
-def unknown_labels(unknown_fraction_per_distance: Sequence[float], *, max_fraction: float) -> list[Finding]:
-    """Intermediary distances where many labels are unknown (no frame matched the position, thesis 4.2.3)."""
-    high = [(k, f) for k, f in enumerate(unknown_fraction_per_distance) if f > max_fraction]
+def unknown_labels(unplaced_fraction_per_distance: Sequence[float], *, max_fraction: float) -> list[Finding]:
+    """Intermediary distances where odometry often failed to place a sample (thesis 4.2.3).
+
+    Counted only where the recording went on for d_k: labels past the end of a run are unknown by
+    construction and say nothing about the odometry or the tolerances.
+    """
+    high = [(k, f) for k, f in enumerate(unplaced_fraction_per_distance) if f > max_fraction]
     if not high:
         return []
     worst_k, worst = max(high, key=lambda item: item[1])
     observed = (
-        f"{len(high)} of {len(unknown_fraction_per_distance)} distances have more than {max_fraction:.0%} "
-        f"unknown labels, worst {worst:.0%} at distance index {worst_k}"
+        f"{len(high)} of {len(unplaced_fraction_per_distance)} distances have more than {max_fraction:.0%} "
+        f"unknown labels where the recording went on, worst {worst:.0%} at distance index {worst_k}"
     )
     advice = "loosen extract.tolerance or extract.sync_tolerance_s, or lower extract.positions"
     return [Finding("unknown labels", observed, advice)]
@@ -204,7 +208,7 @@ def monitor_run(outputs: RunOutputs, checks: Mapping[str, Any]) -> Monitoring:
             outputs.value("acquire", "collisions"), outputs.value("acquire", "state_timeouts")
         ),
         "unknown labels": lambda: unknown_labels(
-            outputs.value("extract", "labels.unknown_fraction_per_distance"),
+            outputs.value("extract", "labels.unplaced_fraction_per_distance"),
             max_fraction=checks["unknown_fraction"],
         ),
         "single-class cells (val)": lambda: single_class_cells(

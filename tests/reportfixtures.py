@@ -64,6 +64,7 @@ def healthy_metrics() -> dict[str, dict[str, Any]]:
                      "per_split": {"train": 4, "val": 1, "test": 1}},
             "labels": {
                 "unknown_fraction_per_distance": [0.05, 0.1, 0.15, 0.2],
+                "unplaced_fraction_per_distance": [0.0, 0.01, 0.02, 0.02],
                 "positive_rate_per_cell": [[0.1, 0.3, None]] * POSITIONS,
                 "positive_rate_per_range": [0.1, 0.3, 0.1],
                 "positive_rate": 0.17,

@@ -20,6 +20,7 @@ from pipeline.labels import (
     match_distances,
     obstacle_table,
     range_edges,
+    within_recording,
 )
 
 TOLERANCES = Tolerances(forward=0.03, lateral=0.15, heading=math.radians(10))
@@ -97,6 +98,16 @@ def expected_by_hand(frames: int, drifted: set[int], missing_scan: int) -> tuple
                 mask[row, k, :] = True
                 labels[row, k, 0] = j >= 21
     return labels, mask
+
+
+def test_within_recording_separates_the_end_of_a_run_from_unplaced_samples() -> None:
+    # A 1 m run sampled every 0.1 m, with a jitter back at the end; distances 0, 0.5 and 1 m.
+    progress = np.array([0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 0.98])
+    anchors = np.array([0, 5, 9])
+    reach = within_recording(progress[anchors], anchors, progress, np.array([0.0, 0.5, 1.0]), 0.03)
+    np.testing.assert_array_equal(reach, [[True, True, True],     # from 0: the run goes on 1 m
+                                          [True, True, False],    # from 0.5: 0.5 m left
+                                          [True, False, False]])  # from 0.9: only 0.1 m left
 
 
 def test_labels_and_mask_of_a_bag_equal_the_hand_computation(tmp_path: Path) -> None:

@@ -96,7 +96,7 @@ def test_empty_reports_folder_still_gives_a_report(cfg: DictConfig, tmp_path: Pa
 
 
 def test_malformed_metrics_say_why(cfg: DictConfig, tmp_path: Path) -> None:
-    reports = write_reports(tmp_path, changes={"extract": {"labels": {"unknown_fraction_per_distance": 3}}})
+    reports = write_reports(tmp_path, changes={"extract": {"labels": {"unplaced_fraction_per_distance": 3}}})
     (reports / "acquire" / "metrics.json").write_text("{not json")
     md, _ = _build(cfg, reports)
     assert "reports/acquire/metrics.json: not valid JSON" in md
