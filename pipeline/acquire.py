@@ -121,7 +121,6 @@ def record_world(job: WorldJob, out_dir: Path,
     of the stage's frame rate.
     """
     from sim.acquisition import record
-
     from sim.simulator import Simulator
 
     robot = RobotParams.from_dict(job.robot)
