@@ -35,8 +35,24 @@ REQUIRED_ATTRS = (
 )
 
 
+class LabelGrid:
+    """The (P, R) label grid's shape from `distances` (P,) and `range_edges` (R+1,): shared by the
+    dataset, the model file and the export, which all carry both."""
+
+    distances: np.ndarray
+    range_edges: np.ndarray
+
+    @property
+    def positions(self) -> int:
+        return len(self.distances)
+
+    @property
+    def ranges(self) -> int:
+        return len(self.range_edges) - 1
+
+
 @dataclass
-class DatasetMeta:
+class DatasetMeta(LabelGrid):
     """Everything in the file that is not per frame."""
 
     distances: np.ndarray
@@ -49,14 +65,6 @@ class DatasetMeta:
     bag_families: list[str]
     bag_splits: list[str]
     extra: dict[str, str] = field(default_factory=dict)
-
-    @property
-    def positions(self) -> int:
-        return len(self.distances)
-
-    @property
-    def ranges(self) -> int:
-        return len(self.range_edges) - 1
 
 
 @dataclass

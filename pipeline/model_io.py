@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from pipeline.dataset import LabelGrid
 from pipeline.errors import SchemaError
 from pipeline.models import build_model, to_chw_float
 
@@ -38,7 +39,7 @@ JIT_DEPRECATION = r"`torch\.jit\.\w+` is deprecated"
 
 
 @dataclass
-class TrainedModel:
+class TrainedModel(LabelGrid):
     """A network with what it needs to be used: input size, normalization and the label grid."""
 
     net: nn.Module
@@ -49,14 +50,6 @@ class TrainedModel:
     distances: np.ndarray
     range_edges: np.ndarray
     info: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def positions(self) -> int:
-        return len(self.distances)
-
-    @property
-    def ranges(self) -> int:
-        return len(self.range_edges) - 1
 
     def metadata(self) -> dict[str, Any]:
         """Everything of the model file except the weights, as primitives."""
@@ -84,21 +77,13 @@ class Predictor(nn.Module):
 
 
 @dataclass
-class ExportedModel:
+class ExportedModel(LabelGrid):
     """A loaded TorchScript export with its metadata; `predict` is the one call the drive stage needs."""
 
     module: torch.jit.ScriptModule
     image_size: tuple[int, int]
     distances: np.ndarray
     range_edges: np.ndarray
-
-    @property
-    def positions(self) -> int:
-        return len(self.distances)
-
-    @property
-    def ranges(self) -> int:
-        return len(self.range_edges) - 1
 
     def predict(self, images: np.ndarray) -> np.ndarray:
         """uint8 RGB frames (N, H, W, 3) or one frame (H, W, 3), already at `image_size`, to

@@ -15,6 +15,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline.bagio import FrameNames, TopicNames, write_bag
+from sim.types import CameraFrame, LaserScanData, OdometryData, Pose2D
 
 ROBOT_CONF = Path(__file__).resolve().parents[1] / "conf" / "robot"
 
@@ -32,37 +33,6 @@ class Wall:
     x: float
     y_min: float
     y_max: float
-
-
-@dataclass(frozen=True)
-class Pose2D:
-    x: float
-    y: float
-    yaw: float
-
-
-@dataclass(frozen=True)
-class Camera:
-    stamp: float
-    rgb: np.ndarray
-
-
-@dataclass(frozen=True)
-class Scan:
-    stamp: float
-    angle_min: float
-    angle_increment: float
-    range_min: float
-    range_max: float
-    ranges: np.ndarray
-
-
-@dataclass(frozen=True)
-class Odometry:
-    stamp: float
-    pose: Pose2D
-    linear: float
-    angular: float
 
 
 @dataclass(frozen=True)
@@ -129,11 +99,11 @@ def write_synthetic_bag(
     stamps = run.start + dt * np.arange(run.frames)
     robot_x = run.speed * dt * np.arange(run.frames)
     width, height = run.image_size
-    camera = [Camera(float(t), _image(width, height, i)) for i, t in enumerate(stamps)
+    camera = [CameraFrame(float(t), _image(width, height, i)) for i, t in enumerate(stamps)
               for _ in range(2 if i in run.repeated_frames else 1)]
     fov = np.radians(run.fov_deg)
     ranges = scan_ranges(run, robot_x)
-    scans = [Scan(float(t), -fov / 2, fov / (run.beams - 1), run.range_min, run.range_max, ranges[i])
+    scans = [LaserScanData(float(t), -fov / 2, fov / (run.beams - 1), run.range_min, run.range_max, ranges[i])
              for i, t in enumerate(stamps) if i not in run.missing_scans]
     per_frame = round(run.odom_hz / run.camera_hz)
     odom_dt = 1.0 / run.odom_hz
@@ -143,9 +113,9 @@ def write_synthetic_bag(
     for scan_index, offset in run.drift.items():
         odom_y[scan_index * per_frame] = offset
     odom_t = run.start + odom_dt * np.arange(n_odom)
-    odometry = [Odometry(float(t), Pose2D(float(x), float(y), 0.0), run.speed, 0.0)
+    odometry = [OdometryData(float(t), Pose2D(float(x), float(y), 0.0), run.speed, 0.0)
                 for t, x, y in zip(odom_t, odom_x, odom_y, strict=True)]
-    truth = [Odometry(float(t), Pose2D(float(x), 0.0, 0.0), run.speed, 0.0)
+    truth = [OdometryData(float(t), Pose2D(float(x), 0.0, 0.0), run.speed, 0.0)
              for t, x in zip(odom_t, odom_x, strict=True)]
     path = Path(directory) / name
     write_bag(path, camera=camera, scans=scans, odometry=odometry, ground_truth=truth, topics=topics,
