@@ -159,6 +159,14 @@ controller:
   gain: 2.0
   heading_gate_deg: 25.0
   goal_tolerance: 0.3
+  memory:
+    threshold: 0.35
+    steps: 40
+    rows:
+    - 2
+    - 10
+    clearance: 0.45
+    horizon: 1.5
 drive:
   families:
   - sparse

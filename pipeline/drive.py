@@ -32,7 +32,7 @@ from pipeline.monitor import StageMonitor, write_json
 from pipeline.oracle import laser_grid
 from pipeline.progress import progress
 from pipeline.video import write_bag_video, write_drive_video
-from sim.controllers import Controller, make_controller
+from sim.controllers import Controller, GridLayout, make_controller
 from sim.episode import EpisodeResult, Limits, run_episode
 from sim.params import FAMILIES, RobotParams, WorldSpec
 from sim.scenarios import LoopParams, Scenario, make_scenario
@@ -123,7 +123,8 @@ def scenario_of(job: EpisodeJob, context: Context) -> Scenario:
 def controller_for(arm: str, context: Context) -> Controller:
     params = {**context.controller, "name": "blind"} if arm == "blind" else context.controller
     half_fov = math.radians(context.robot.camera.hfov_deg) / 2
-    return make_controller(params, context.robot.max_linear, context.robot.max_angular, half_fov)
+    layout = GridLayout.from_edges(_model.distances, _model.range_edges, context.threshold)
+    return make_controller(params, context.robot.max_linear, context.robot.max_angular, half_fov, layout)
 
 
 def run_job(job: EpisodeJob | PrototypeJob) -> EpisodeOutcome | tuple[str, np.ndarray, np.ndarray]:

@@ -8,6 +8,7 @@ Grid layout, as in the dataset: `grid[k, r]` is the obstacle probability at dist
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -138,6 +139,87 @@ class Blind(Controller):
         return self.motion.towards(pose, goal)
 
 
+@dataclass(frozen=True)
+class GridLayout:
+    """Where the cells of a (P, R) grid lie: `distances` d_k ahead (m), `bearings` each range's centre
+    (rad, left positive, column 0 leftmost), `reach` the eq. 9 threshold (a cell is 1 when a return lies
+    within `reach` of the virtual pose d_k, in that range)."""
+
+    distances: np.ndarray
+    bearings: np.ndarray
+    reach: float
+
+    @classmethod
+    def from_edges(cls, distances: np.ndarray, range_edges: np.ndarray, reach: float) -> GridLayout:
+        edges = np.asarray(range_edges, dtype=np.float64)
+        return cls(np.asarray(distances, dtype=np.float64), (edges[:-1] + edges[1:]) / 2, float(reach))
+
+
+MEMORY_TURN = math.radians(15.0)  # step of the search for a free direction around remembered obstacles
+
+
+class ObstacleMemory:
+    """Obstacles seen in the grid, kept as points in the odometry frame for the last `steps` grids.
+
+    The camera sees 58 deg and no floor nearer than ~1 m, so an obstacle being passed leaves the view
+    long before the robot is clear of it; turning back to the goal then drives into its corner. Each
+    column's nearest row above `threshold` among `rows` (first, stop) marks one point: where the
+    obstacle first comes within reach, the virtual pose d_k plus `reach` along the range's bearing.
+    The nearest rows are left out: their cells lie where the camera cannot see (AUC ~0.5 while driving).
+    """
+
+    def __init__(self, layout: GridLayout, threshold: float, rows: tuple[int, int], steps: int,
+                 clearance: float, horizon: float) -> None:
+        self.layout = layout
+        self.threshold = threshold
+        self.rows = slice(*rows)
+        self.clearance = clearance  # m either side of the robot's path: its radius plus the points' error
+        self.horizon = horizon      # m of path checked ahead
+        self.points: deque[np.ndarray] = deque(maxlen=steps)
+
+    def reset(self) -> None:
+        self.points.clear()
+
+    def add(self, grid: np.ndarray, pose: Pose2D) -> None:
+        near = grid[self.rows] > self.threshold
+        columns = np.flatnonzero(near.any(axis=0))
+        first = near[:, columns].argmax(axis=0) + self.rows.start
+        angles = self.layout.bearings[columns]
+        x = self.layout.distances[first] + self.layout.reach * np.cos(angles)
+        y = self.layout.reach * np.sin(angles)
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        self.points.append(np.stack([pose.x + c * x - s * y, pose.y + s * x + c * y], axis=1))
+
+    def blockers(self, pose: Pose2D, angle: float, length: float) -> np.ndarray:
+        """Signed lateral offsets (left positive) of the points in the robot's path `length` m along
+        `angle` (rad from the heading, left positive)."""
+        if not self.points:
+            return np.zeros(0)
+        points = np.concatenate(self.points)
+        dx, dy = points[:, 0] - pose.x, points[:, 1] - pose.y
+        c, s = math.cos(pose.yaw + angle), math.sin(pose.yaw + angle)
+        along, across = dx * c + dy * s, dy * c - dx * s
+        return across[(along > 0) & (along < length) & (np.abs(across) < self.clearance)]
+
+    def detour(self, pose: Pose2D, target: Point, side: float) -> tuple[float, float] | None:
+        """None while the way to `target` is free of remembered obstacles; else (direction in rad from
+        the heading, side): the first free direction turning away from them in MEMORY_TURN steps, towards
+        `side` if they lie across the path. None too when no direction within 180 deg is free: the
+        memory cannot tell a way out then, the grid in view decides."""
+        to_target = bearing(pose, target)
+        length = min(euclidean_distance((pose.x, pose.y), target), self.horizon)
+        ahead = self.blockers(pose, to_target, length)
+        if not len(ahead):
+            return None
+        if abs(ahead.mean()) > 0.5 * self.clearance:
+            side = -math.copysign(1.0, ahead.mean())
+        for step in range(1, 13):
+            angle = to_target + side * step * MEMORY_TURN
+            if not len(self.blockers(pose, angle, self.horizon)):
+                return angle, side
+        return None
+
+
 class IntermediaryGoal(Controller):
     """Thesis 4.5.3 intermediary goal: on an obstacle, pick a goal beside it (eq. 14), drive there,
     then turn back to the primary goal and re-evaluate. Subclasses map the grid to a detour.
@@ -147,22 +229,32 @@ class IntermediaryGoal(Controller):
     Only a detour that would lead more than `max_detour` away from the goal direction switches side,
     once per detour: the camera sees 58 degrees, so a turn uncovers obstacles it could not see when it
     chose the side.
+
+    With a `memory`, the way to the goal or intermediary goal is also checked against the obstacles
+    seen recently: one that left the view still blocks, and an intermediary goal is put at the end of
+    the first free direction beside it.
     """
 
-    def __init__(self, motion: Motion, threshold: float, max_detour_deg: float) -> None:
+    def __init__(self, motion: Motion, threshold: float, max_detour_deg: float,
+                 memory: ObstacleMemory | None = None) -> None:
         super().__init__(motion)
         self.threshold = threshold
         self.max_detour = math.radians(max_detour_deg)
+        self.memory = memory
         self.subgoal: Point | None = None
         self.side = 0.0  # +1 left, -1 right: the side of the detour under way
         self.switched = False
 
     def reset(self) -> None:
         self.subgoal, self.side, self.switched = None, 0.0, False
+        if self.memory is not None:
+            self.memory.reset()
 
     def act(self, grid: np.ndarray | None, pose: Pose2D, goal: Point) -> Command:
+        if self.memory is not None and grid is not None:
+            self.memory.add(grid, pose)
         if self.subgoal is not None and goal_reached(pose, self.subgoal, self.motion.goal_tolerance):
-            self.reset()
+            self.subgoal, self.side, self.switched = None, 0.0, False
         # The view only means something for the path once the robot faces where it is going.
         looking = grid is not None and self.motion.facing(pose, self.subgoal or goal)
         if looking and (self.subgoal is None or self.blocked(grid)):
@@ -173,10 +265,18 @@ class IntermediaryGoal(Controller):
                     angle = math.copysign(abs(angle), self.side)
                 if not self.switched and abs(wrap_angle(angle - bearing(pose, goal))) > self.max_detour:
                     angle, self.switched = -angle, self.subgoal is not None
-                self.side = math.copysign(1.0, angle)
-                self.subgoal = polar_goal(pose, angle, distance)
-                return Command(0.0, math.copysign(self.motion.max_angular, angle))
+                return self.turn_to(pose, angle, distance, math.copysign(1.0, angle))
+        if self.memory is not None:
+            remembered = self.memory.detour(pose, self.subgoal or goal, self.side or 1.0)
+            if remembered is not None:
+                return self.turn_to(pose, remembered[0], self.memory.horizon, remembered[1])
         return self.motion.towards(pose, self.subgoal or goal, self.cruise(grid))
+
+    def turn_to(self, pose: Pose2D, angle: float, distance: float, side: float) -> Command:
+        """Set the intermediary goal `distance` m along `angle` (eq. 14), on `side`, and turn to it."""
+        self.side = side
+        self.subgoal = polar_goal(pose, angle, distance)
+        return Command(0.0, math.copysign(self.motion.max_angular, wrap_angle(angle)))
 
     def blocked(self, grid: np.ndarray) -> bool:
         """Whether the way ahead to the current intermediary goal is no longer free."""
@@ -202,8 +302,9 @@ class VersionOne(IntermediaryGoal):
     """Version 1: the reactions to the eight greenlight combinations listed in thesis 4.5.3."""
 
     def __init__(self, motion: Motion, threshold: float, max_detour_deg: float, side_threshold: float,
-                 distance: float, small_deg: float, large_deg: float, around_deg: float) -> None:
-        super().__init__(motion, threshold, max_detour_deg)
+                 distance: float, small_deg: float, large_deg: float, around_deg: float,
+                 memory: ObstacleMemory | None = None) -> None:
+        super().__init__(motion, threshold, max_detour_deg, memory)
         self.side_threshold = side_threshold
         self.distance = distance
         self.small, self.large, self.around = (math.radians(a) for a in (small_deg, large_deg, around_deg))
@@ -245,8 +346,9 @@ class VersionTwo(IntermediaryGoal):
     choose the side, passing far beside the obstacle only if both outer ranges are free (Fig. 21)."""
 
     def __init__(self, motion: Motion, threshold: float, max_detour_deg: float, rows: int, slow_speed: float,
-                 near: tuple[float, float], far: tuple[float, float], wall_deg: float) -> None:
-        super().__init__(motion, threshold, max_detour_deg)
+                 near: tuple[float, float], far: tuple[float, float], wall_deg: float,
+                 memory: ObstacleMemory | None = None) -> None:
+        super().__init__(motion, threshold, max_detour_deg, memory)
         self.rows = rows
         self.slow_speed = slow_speed
         self.near = (math.radians(near[0]), near[1])
@@ -346,9 +448,18 @@ def _distance_to_line(point: Point, start: Point, end: Point) -> float:
     return abs((bx - ax) * (ay - py) - (ax - px) * (by - ay)) / length
 
 
+def make_memory(params: Mapping[str, Any] | None, layout: GridLayout) -> ObstacleMemory | None:
+    """The `memory` block of a controller config; None when absent or `steps` is 0."""
+    if not params or not int(params["steps"]):
+        return None
+    return ObstacleMemory(layout, float(params["threshold"]), tuple(params["rows"]), int(params["steps"]),
+                          float(params["clearance"]), float(params["horizon"]))
+
+
 def make_controller(params: Mapping[str, Any], max_linear: float, max_angular: float,
-                    half_fov: float) -> Controller:
-    """The controller named by `params["name"]` (the `controller` config group), or `blind`."""
+                    half_fov: float, layout: GridLayout) -> Controller:
+    """The controller named by `params["name"]` (the `controller` config group), or `blind`;
+    `layout` places the grid's cells for the obstacle memory."""
     motion = Motion(
         speed=float(params["speed"]), gain=float(params["gain"]),
         heading_gate=math.radians(float(params["heading_gate_deg"])),
@@ -361,11 +472,13 @@ def make_controller(params: Mapping[str, Any], max_linear: float, max_angular: f
         return VersionOne(motion, float(params["threshold"]), float(params["max_detour_deg"]),
                           float(params["side_threshold"]),
                           float(params["distance"]), float(params["small_deg"]), float(params["large_deg"]),
-                          float(params["around_deg"]))
+                          float(params["around_deg"]),
+                          make_memory(params.get("memory"), layout))
     if name == "v2":
         return VersionTwo(motion, float(params["threshold"]), float(params["max_detour_deg"]),
                           int(params["rows"]), float(params["slow_speed"]), tuple(params["near"]),
-                          tuple(params["far"]), float(params["wall_deg"]))
+                          tuple(params["far"]), float(params["wall_deg"]),
+                          make_memory(params.get("memory"), layout))
     if name == "visbug":
         return VisBug(motion, float(params["threshold"]), int(params["rows"]), float(params["hug_rate"]),
                       float(params["m_line_tolerance"]), half_fov)

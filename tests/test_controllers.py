@@ -15,7 +15,9 @@ from pipeline.oracle import laser_grid
 from sim.controllers import (
     Blind,
     Greenlight,
+    GridLayout,
     Motion,
+    ObstacleMemory,
     VersionOne,
     VersionTwo,
     VisBug,
@@ -33,6 +35,7 @@ MOTION = Motion(speed=0.4, gain=1.5, heading_gate=math.radians(25), max_linear=0
                 goal_tolerance=0.3)
 ORIGIN = Pose2D(0.0, 0.0, 0.0)
 AHEAD = (5.0, 0.0)
+LAYOUT = GridLayout.from_edges(label_distances(3.0, P), range_edges(math.radians(58), R), 1.0)
 
 
 def grid_with(columns: list[int], rows: slice = slice(None), value: float = 1.0) -> np.ndarray:
@@ -46,9 +49,13 @@ def v1() -> VersionOne:
                       small_deg=35.0, large_deg=60.0, around_deg=90.0)
 
 
-def v2() -> VersionTwo:
+def v2(memory: ObstacleMemory | None = None) -> VersionTwo:
     return VersionTwo(MOTION, threshold=0.5, max_detour_deg=120.0, rows=8, slow_speed=0.2, near=(65.0, 0.9),
-                      far=(35.0, 1.6), wall_deg=90.0)
+                      far=(35.0, 1.6), wall_deg=90.0, memory=memory)
+
+
+def memory(steps: int = 40) -> ObstacleMemory:
+    return ObstacleMemory(LAYOUT, threshold=0.35, rows=(2, 10), steps=steps, clearance=0.45, horizon=1.5)
 
 
 def subgoal_angle(pose: Pose2D, subgoal: tuple[float, float]) -> float:
@@ -204,6 +211,40 @@ def test_version_two_slows_down_on_a_detour_and_replans_only_when_imminent() -> 
     assert command.linear == 0.0 and controller.subgoal != (0.0, 5.0)
 
 
+def test_memory_keeps_an_obstacle_that_left_the_view_in_the_way() -> None:
+    seen = grid_with([2], rows=slice(2, 4))              # 1.4 m ahead: too far for the grid alone
+    without = v2()
+    assert without.act(seen, ORIGIN, AHEAD).linear > 0 and without.subgoal is None
+    assert without.act(np.zeros((P, R)), ORIGIN, AHEAD).linear > 0      # out of view: straight on
+    remembered = memory()
+    remembered.add(seen, ORIGIN)                         # an earlier grid; the view is empty now
+    controller = v2(remembered)
+    command = controller.act(np.zeros((P, R)), ORIGIN, AHEAD)
+    # The first direction whose corridor clears the remembered point: 30 deg (15 deg still grazes it).
+    assert command.linear == 0.0 and command.angular > 0
+    assert math.degrees(subgoal_angle(ORIGIN, controller.subgoal)) == pytest.approx(30.0)
+    assert math.dist((0.0, 0.0), controller.subgoal) == pytest.approx(1.5)
+
+
+def test_memory_turns_away_from_an_obstacle_beside_the_path() -> None:
+    controller = v2(memory())
+    controller.act(grid_with([0], rows=slice(2, 4)), ORIGIN, AHEAD)     # left range: a point at +8 deg
+    controller.act(np.zeros((P, R)), ORIGIN, AHEAD)
+    assert math.degrees(subgoal_angle(ORIGIN, controller.subgoal)) < 0  # away from it, to the right
+
+
+def test_memory_ignores_the_unseen_rows_and_forgets_old_grids() -> None:
+    near_only = memory()
+    near_only.add(grid_with([2], rows=slice(0, 2)), ORIGIN)
+    assert near_only.detour(ORIGIN, AHEAD, 1.0) is None
+    short = memory(steps=2)
+    short.add(grid_with([2], rows=slice(2, 4)), ORIGIN)
+    assert short.detour(ORIGIN, AHEAD, 1.0) is not None
+    for _ in range(2):
+        short.add(np.zeros((P, R)), ORIGIN)
+    assert short.detour(ORIGIN, AHEAD, 1.0) is None
+
+
 # --- VisBug and blind ------------------------------------------------------------------------
 
 
@@ -235,8 +276,10 @@ def test_blind_drives_into_anything() -> None:
 def test_make_controller_builds_each_config(name: str) -> None:
     controller_cfg = compose([f"controller={'v2' if name == 'blind' else name}"]).controller
     params = {**controller_cfg, "name": name}
-    controller = make_controller(params, max_linear=0.5, max_angular=1.0, half_fov=math.radians(29))
+    controller = make_controller(params, max_linear=0.5, max_angular=1.0, half_fov=math.radians(29),
+                                 layout=LAYOUT)
     assert controller.act(np.zeros((P, R)), ORIGIN, AHEAD).linear > 0
+    assert (getattr(controller, "memory", None) is not None) == (name == "v2")
 
 
 # --- laser oracle ----------------------------------------------------------------------------

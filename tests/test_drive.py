@@ -20,7 +20,7 @@ from pipeline.model_io import TrainedModel, export_torchscript, load_export
 from pipeline.models import build_model
 from pipeline.oracle import laser_grid
 from pipeline.video import heatmap
-from sim.controllers import Controller, make_controller
+from sim.controllers import Controller, GridLayout, make_controller
 from sim.episode import Limits, run_episode
 from sim.params import FAMILIES, RobotParams, WorldSpec
 from sim.scenarios import LoopParams, footprints_of, legs, make_scenario, segment_clearance
@@ -37,7 +37,8 @@ DISTANCES, EDGES = label_distances(3.0, 16), range_edges(math.radians(58.0), 5)
 
 def controller(name: str = "v2") -> Controller:
     params = {**config.compose([f"controller={'v2' if name == 'blind' else name}"]).controller, "name": name}
-    return make_controller(params, ROBOT.max_linear, ROBOT.max_angular, math.radians(29.0))
+    return make_controller(params, ROBOT.max_linear, ROBOT.max_angular, math.radians(29.0),
+                           GridLayout.from_edges(DISTANCES, EDGES, 1.0))
 
 
 def oracle(scan: LaserScanData) -> np.ndarray:
