@@ -54,12 +54,12 @@ robot:
     camera: xtion_rgb_optical_frame
     laser: base_laser_link
 acquire:
-  bags: 240
+  bags: 400
   bags_per_world: 12
   workers: 0
   heldout:
     family: unknown
-    bags: 36
+    bags: 60
   recording_distance: 3.0
   safe_d: 0.45
   margin: 0.3
@@ -109,7 +109,7 @@ train:
   loss: bce
   lr: 0.0002
   batch_size: 64
-  epochs: 12
+  epochs: 20
   steps_per_epoch: 300
   eval_batch_size: 512
   device: auto

@@ -1,10 +1,10 @@
 # Acquisition state machine (thesis 4.1.3-4.1.6) and the stage around it.
-bags: 240                 # recordings of the training family (world group)
+bags: 400                 # recordings of the training family (world group)
 bags_per_world: 12        # recordings per generated world, simulated in one go
 workers: 0                # simulator processes; 0 = one per core
-heldout:                  # a second family recorded alongside, the test split
-  family: unknown
-  bags: 36
+heldout:                  # a second family recorded alongside, the test split; its worlds take
+  family: unknown         # the training world's settings, only the family (shapes, looks) changes
+  bags: 60
 recording_distance: 3.0   # D, metres from P_s to P_g
 safe_d: 0.45              # metres kept between P_g and the obstacle
 margin: 0.3               # r in D_s = D_r + r

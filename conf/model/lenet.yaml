@@ -1,5 +1,5 @@
 # LeNet-style CNN of thesis 4.3 / Fig. 10: conv-ReLU-maxpool blocks, one dense layer, P*R sigmoid outputs.
-# Sized for 2 CPU threads: 12 x 300 batches of 64 in about 4 minutes (bench/train measures it);
+# Sized for 2 CPU threads: 20 x 300 batches of 64 in about 6 minutes (bench/train measures it);
 # the first block runs at full resolution, so its channel count dominates the cost.
 name: lenet
 conv_channels: [8, 16, 32, 64]

@@ -4,7 +4,7 @@ reports_dir: reports/train
 loss: bce                 # bce | mse (the thesis)
 lr: 0.0002
 batch_size: 64
-epochs: 12
+epochs: 20
 steps_per_epoch: 300
 eval_batch_size: 512      # validation forward passes, no gradients
 device: auto              # auto (CUDA when present) | cpu | cuda
