@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, Self
 
 import numpy as np
 import yaml
@@ -71,8 +71,16 @@ class OdometryLike(Protocol):
     angular: float
 
 
+class _NamesFromConfig:
+    """`from_cfg`: one string per dataclass field, read from the config mapping of that group."""
+
+    @classmethod
+    def from_cfg(cls, names: DictConfig | Mapping[str, str]) -> Self:
+        return cls(**{key: str(names[key]) for key in cls.__dataclass_fields__})  # type: ignore[attr-defined]
+
+
 @dataclass(frozen=True)
-class TopicNames:
+class TopicNames(_NamesFromConfig):
     """Topic names of one robot (`cfg.robot.topics`)."""
 
     image: str
@@ -81,13 +89,9 @@ class TopicNames:
     ground_truth: str
     tf_static: str
 
-    @classmethod
-    def from_cfg(cls, topics: DictConfig | Mapping[str, str]) -> TopicNames:
-        return cls(**{key: str(topics[key]) for key in cls.__dataclass_fields__})
-
 
 @dataclass(frozen=True)
-class FrameNames:
+class FrameNames(_NamesFromConfig):
     """TF frame ids of one robot (`cfg.robot.frames`)."""
 
     base: str
@@ -95,10 +99,6 @@ class FrameNames:
     world: str
     camera: str
     laser: str
-
-    @classmethod
-    def from_cfg(cls, frames: DictConfig | Mapping[str, str]) -> FrameNames:
-        return cls(**{key: str(frames[key]) for key in cls.__dataclass_fields__})
 
 
 # --- writing ----------------------------------------------------------------------------------
