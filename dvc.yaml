@@ -8,7 +8,17 @@ stages:
       - pipeline/acquire.py
       - pipeline/bagio.py
       - pipeline/cdr.py
-      - sim
+      # the simulator side the recordings come from (not the controllers, scenarios or map of drive)
+      - sim/acquisition.py
+      - sim/bullet.py
+      - sim/geometry.py
+      - sim/params.py
+      - sim/robot.py
+      - sim/sensors.py
+      - sim/simulator.py
+      - sim/textures.py
+      - sim/types.py
+      - sim/world.py
     params:
       - seed
       - world

@@ -57,6 +57,7 @@ acquire:
   bags: 400
   bags_per_world: 12
   workers: 0
+  mixed: {}
   heldout:
     family: unknown
     bags: 60
@@ -143,36 +144,38 @@ evaluate:
     - 4
   sample_frames: 8
 controller:
-  name: v2
-  rows: 8
-  threshold: 0.5
-  max_detour_deg: 120.0
+  memory:
+    enabled: true
+    threshold: 0.45
+    free_level: 0.2
+    rows:
+    - 0
+    - 10
+    cell: 0.1
+    extent: 24.0
+    hit: 1.0
+    miss: 0.4
+    occupied: 0.5
+    bounds:
+    - -2.0
+    - 3.0
+    clearance: 0.55
+    horizon: 1.5
+  name: v3
+  turn_step_deg: 10.0
+  recovery_steps: 100
+  progress: 0.3
   slow_speed: 0.3
-  near:
-  - 65.0
-  - 0.9
-  far:
-  - 35.0
-  - 1.6
-  wall_deg: 90.0
-  speed: 0.5
+  speed: 0.35
   gain: 2.0
   heading_gate_deg: 25.0
   goal_tolerance: 0.3
-  memory:
-    threshold: 0.35
-    steps: 40
-    rows:
-    - 2
-    - 10
-    clearance: 0.45
-    horizon: 1.5
 drive:
   families:
   - sparse
   - dense
   - unknown
-  seeds: 10
+  seeds: 20
   workers: 0
   model: data/model/model.ts
   bags: data/bags
@@ -197,6 +200,7 @@ drive:
       - 3
   prototype:
     empty_frames: 12
+    rise: 0.5
     empty_limit: 0.5
     distances:
     - 1.2

@@ -8,7 +8,7 @@ defaults:
   - model: lenet
   - train: default
   - evaluate: default
-  - controller: v2
+  - controller: v3
   - drive: default
   - report: default
   - profile: default

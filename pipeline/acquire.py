@@ -64,19 +64,27 @@ def world_seed(seed: int, family: str, world_index: int) -> int:
 
 
 def plan(cfg: DictConfig) -> list[WorldJob]:
-    """Every world to simulate: the training family, then the held-out family."""
+    """Every world to simulate: the training family, the `mixed` ones (also for training), then the
+    held-out family (the test split)."""
     acquire = cfg.acquire
     per_world = int(acquire.bags_per_world)
     if per_world < 1:
         raise ConfigError(f"acquire.bags_per_world must be >= 1, got {per_world}")
     world = OmegaConf.to_container(cfg.world, resolve=True)
     families = [(world, int(acquire.bags))]
+    mixed = OmegaConf.select(cfg, "acquire.mixed", default=None)
+    mixed = {} if mixed is None else OmegaConf.to_container(mixed, resolve=True)
     heldout = OmegaConf.select(cfg, "acquire.heldout", default=None)
-    if heldout is not None and int(heldout.bags) > 0:
-        held = {**world, **{k: v for k, v in OmegaConf.to_container(heldout).items() if k != "bags"}}
-        if held["family"] == world["family"]:
-            raise ConfigError(f"acquire.heldout.family {held['family']!r} equals the training family")
-        families.append((held, int(heldout.bags)))
+    extra = [(f"acquire.mixed.{family}", {**changes, "family": family}) for family, changes in mixed.items()]
+    if heldout is not None:
+        extra.append(("acquire.heldout", OmegaConf.to_container(heldout, resolve=True)))
+    for key, changes in extra:
+        # A family recorded alongside takes the training world's settings, only the keys it names change.
+        family_cfg = {**world, **{k: v for k, v in changes.items() if k != "bags"}}
+        if family_cfg["family"] in [f["family"] for f, _ in families]:
+            raise ConfigError(f"{key}: family {family_cfg['family']!r} is already recorded by the plan")
+        if int(changes["bags"]) > 0:
+            families.append((family_cfg, int(changes["bags"])))
     robot = OmegaConf.to_container(cfg.robot, resolve=True)
     acquisition = OmegaConf.to_container(acquire, resolve=True)
     jobs = []

@@ -32,8 +32,9 @@ from pipeline.monitor import StageMonitor, write_json
 from pipeline.oracle import laser_grid
 from pipeline.progress import progress
 from pipeline.video import write_bag_video, write_drive_video
-from sim.controllers import Controller, GridLayout, make_controller
+from sim.controllers import Controller, make_controller
 from sim.episode import EpisodeResult, Limits, run_episode
+from sim.occupancy import GridLayout
 from sim.params import FAMILIES, RobotParams, WorldSpec
 from sim.scenarios import LoopParams, Scenario, make_scenario
 from sim.simulator import Simulator
@@ -313,9 +314,9 @@ def run(cfg: DictConfig) -> None:
     bags = find_bags(Path(cfg.drive.bags))
     if not bags:
         raise InputFileError(cfg.drive.bags, "no bags for bag_predictions.mp4; run the acquire stage first")
-    if cfg.controller.name not in ("v1", "v2", "visbug"):
+    if cfg.controller.name not in ("v1", "v2", "v3", "visbug"):
         raise ConfigError(f"controller.name: unknown controller {cfg.controller.name!r}; "
-                          "expected v1, v2 or visbug")
+                          "expected v1, v2, v3 or visbug")
     context = make_context(cfg, model_path)
     jobs = plan(cfg)
     workers = int(cfg.drive.workers) or os.cpu_count() or 1
@@ -324,7 +325,7 @@ def run(cfg: DictConfig) -> None:
         outcomes = [r for r in results if isinstance(r, EpisodeOutcome)]
         frames = {r[0]: (r[1], r[2]) for r in results if isinstance(r, tuple)}
         metrics, rows = summarize(outcomes, list(cfg.drive.families))
-        tests = score_prototype(frames, outcomes, cfg, float(cfg.controller.threshold))
+        tests = score_prototype(frames, outcomes, cfg, float(cfg.drive.prototype.rise))
         video = cfg.drive.video
         recorded = next(o for o in outcomes if o.job.record)
         label = f"{recorded.job.family} seed {recorded.job.seed}: {cfg.controller.name}"

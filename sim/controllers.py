@@ -8,7 +8,6 @@ Grid layout, as in the dataset: `grid[k, r]` is the obstacle probability at dist
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -16,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from sim.geometry import TWO_PI, theta_alt, to_world, wrap_angle
+from sim.occupancy import GridLayout, MapParams, OccupancyMap
 from sim.types import Pose2D
 
 Point = tuple[float, float]
@@ -139,85 +139,7 @@ class Blind(Controller):
         return self.motion.towards(pose, goal)
 
 
-@dataclass(frozen=True)
-class GridLayout:
-    """Where the cells of a (P, R) grid lie: `distances` d_k ahead (m), `bearings` each range's centre
-    (rad, left positive, column 0 leftmost), `reach` the eq. 9 threshold (a cell is 1 when a return lies
-    within `reach` of the virtual pose d_k, in that range)."""
-
-    distances: np.ndarray
-    bearings: np.ndarray
-    reach: float
-
-    @classmethod
-    def from_edges(cls, distances: np.ndarray, range_edges: np.ndarray, reach: float) -> GridLayout:
-        edges = np.asarray(range_edges, dtype=np.float64)
-        return cls(np.asarray(distances, dtype=np.float64), (edges[:-1] + edges[1:]) / 2, float(reach))
-
-
 MEMORY_TURN = math.radians(15.0)  # step of the search for a free direction around remembered obstacles
-
-
-class ObstacleMemory:
-    """Obstacles seen in the grid, kept as points in the odometry frame for the last `steps` grids.
-
-    The camera sees 58 deg and no floor nearer than ~1 m, so an obstacle being passed leaves the view
-    long before the robot is clear of it; turning back to the goal then drives into its corner. Each
-    column's nearest row above `threshold` among `rows` (first, stop) marks one point: where the
-    obstacle first comes within reach, the virtual pose d_k plus `reach` along the range's bearing.
-    The nearest rows are left out: their cells lie where the camera cannot see (AUC ~0.5 while driving).
-    """
-
-    def __init__(self, layout: GridLayout, threshold: float, rows: tuple[int, int], steps: int,
-                 clearance: float, horizon: float) -> None:
-        self.layout = layout
-        self.threshold = threshold
-        self.rows = slice(*rows)
-        self.clearance = clearance  # m either side of the robot's path: its radius plus the points' error
-        self.horizon = horizon      # m of path checked ahead
-        self.points: deque[np.ndarray] = deque(maxlen=steps)
-
-    def reset(self) -> None:
-        self.points.clear()
-
-    def add(self, grid: np.ndarray, pose: Pose2D) -> None:
-        near = grid[self.rows] > self.threshold
-        columns = np.flatnonzero(near.any(axis=0))
-        first = near[:, columns].argmax(axis=0) + self.rows.start
-        angles = self.layout.bearings[columns]
-        x = self.layout.distances[first] + self.layout.reach * np.cos(angles)
-        y = self.layout.reach * np.sin(angles)
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        self.points.append(np.stack([pose.x + c * x - s * y, pose.y + s * x + c * y], axis=1))
-
-    def blockers(self, pose: Pose2D, angle: float, length: float) -> np.ndarray:
-        """Signed lateral offsets (left positive) of the points in the robot's path `length` m along
-        `angle` (rad from the heading, left positive)."""
-        if not self.points:
-            return np.zeros(0)
-        points = np.concatenate(self.points)
-        dx, dy = points[:, 0] - pose.x, points[:, 1] - pose.y
-        c, s = math.cos(pose.yaw + angle), math.sin(pose.yaw + angle)
-        along, across = dx * c + dy * s, dy * c - dx * s
-        return across[(along > 0) & (along < length) & (np.abs(across) < self.clearance)]
-
-    def detour(self, pose: Pose2D, target: Point, side: float) -> tuple[float, float] | None:
-        """None while the way to `target` is free of remembered obstacles; else (direction in rad from
-        the heading, side): the first free direction turning away from them in MEMORY_TURN steps, towards
-        `side` if they lie across the path. None too when no direction within 180 deg is free: the
-        memory cannot tell a way out then, the grid in view decides."""
-        to_target = bearing(pose, target)
-        length = min(euclidean_distance((pose.x, pose.y), target), self.horizon)
-        ahead = self.blockers(pose, to_target, length)
-        if not len(ahead):
-            return None
-        if abs(ahead.mean()) > 0.5 * self.clearance:
-            side = -math.copysign(1.0, ahead.mean())
-        for step in range(1, 13):
-            angle = to_target + side * step * MEMORY_TURN
-            if not len(self.blockers(pose, angle, self.horizon)):
-                return angle, side
-        return None
 
 
 class IntermediaryGoal(Controller):
@@ -230,13 +152,13 @@ class IntermediaryGoal(Controller):
     once per detour: the camera sees 58 degrees, so a turn uncovers obstacles it could not see when it
     chose the side.
 
-    With a `memory`, the way to the goal or intermediary goal is also checked against the obstacles
-    seen recently: one that left the view still blocks, and an intermediary goal is put at the end of
-    the first free direction beside it.
+    With a `memory` (the occupancy map), the way to the goal or intermediary goal is also checked on
+    the map: an obstacle that left the view still blocks, and an intermediary goal is put at the end
+    of the first free direction beside it.
     """
 
     def __init__(self, motion: Motion, threshold: float, max_detour_deg: float,
-                 memory: ObstacleMemory | None = None) -> None:
+                 memory: OccupancyMap | None = None) -> None:
         super().__init__(motion)
         self.threshold = threshold
         self.max_detour = math.radians(max_detour_deg)
@@ -267,10 +189,25 @@ class IntermediaryGoal(Controller):
                     angle, self.switched = -angle, self.subgoal is not None
                 return self.turn_to(pose, angle, distance, math.copysign(1.0, angle))
         if self.memory is not None:
-            remembered = self.memory.detour(pose, self.subgoal or goal, self.side or 1.0)
+            remembered = self.remembered_detour(pose, self.subgoal or goal)
             if remembered is not None:
-                return self.turn_to(pose, remembered[0], self.memory.horizon, remembered[1])
+                return remembered
         return self.motion.towards(pose, self.subgoal or goal, self.cruise(grid))
+
+    def remembered_detour(self, pose: Pose2D, target: Point) -> Command | None:
+        """None while the way to `target` is free on the map; else a turn to an intermediary goal at the
+        end of the first free direction beside it, on the detour's side (None if none is free: the grid
+        in view decides then)."""
+        to_target = bearing(pose, target)
+        horizon = self.memory.params.horizon
+        length = min(euclidean_distance((pose.x, pose.y), target), horizon)
+        if not self.memory.blocked(pose, np.array([to_target]), length)[0]:
+            return None
+        angle = self.memory.free_direction(pose, to_target, horizon, self.side, MEMORY_TURN)
+        if angle is None:
+            return None
+        side = self.side or math.copysign(1.0, wrap_angle(angle - to_target))
+        return self.turn_to(pose, angle, horizon, side)
 
     def turn_to(self, pose: Pose2D, angle: float, distance: float, side: float) -> Command:
         """Set the intermediary goal `distance` m along `angle` (eq. 14), on `side`, and turn to it."""
@@ -303,7 +240,7 @@ class VersionOne(IntermediaryGoal):
 
     def __init__(self, motion: Motion, threshold: float, max_detour_deg: float, side_threshold: float,
                  distance: float, small_deg: float, large_deg: float, around_deg: float,
-                 memory: ObstacleMemory | None = None) -> None:
+                 memory: OccupancyMap | None = None) -> None:
         super().__init__(motion, threshold, max_detour_deg, memory)
         self.side_threshold = side_threshold
         self.distance = distance
@@ -347,7 +284,7 @@ class VersionTwo(IntermediaryGoal):
 
     def __init__(self, motion: Motion, threshold: float, max_detour_deg: float, rows: int, slow_speed: float,
                  near: tuple[float, float], far: tuple[float, float], wall_deg: float,
-                 memory: ObstacleMemory | None = None) -> None:
+                 memory: OccupancyMap | None = None) -> None:
         super().__init__(motion, threshold, max_detour_deg, memory)
         self.rows = rows
         self.slow_speed = slow_speed
@@ -378,6 +315,61 @@ class VersionTwo(IntermediaryGoal):
 
     def cruise(self, grid: np.ndarray | None) -> float | None:
         return self.slow_speed if grid is not None and self.exceeds(grid, self.rows) else None
+
+
+class VersionThree(Controller):
+    """Version 3 (ours, beyond the thesis): steer on the occupancy map instead of the current view.
+
+    Versions 1 and 2 react to what the 58 deg camera sees now, so an obstacle being passed leaves the
+    view long before the robot is clear of it, and turning back to the goal side-swipes it. Here every
+    grid goes into the map, and the robot heads for the free direction nearest to the goal, searched
+    first on the side of the detour under way so that it does not dither in front of an obstacle.
+    It moves only once roughly facing that direction (MoveTowardsGoal), so it drives where it looks.
+    """
+
+    def __init__(self, motion: Motion, memory: OccupancyMap, slow_speed: float, turn_step_deg: float,
+                 recovery_steps: int, progress: float) -> None:
+        super().__init__(motion)
+        self.memory = memory
+        self.slow_speed = slow_speed
+        self.turn_step = math.radians(turn_step_deg)
+        self.recovery_steps = recovery_steps  # steps without `progress` m towards the goal: clear the map
+        self.progress = progress
+        self.reset()
+
+    def reset(self) -> None:
+        self.memory.reset()
+        self.side = 0.0  # +1 left, -1 right of the goal direction: the detour under way; 0 none
+        self.goal: Point | None = None
+        self.best = math.inf  # nearest the robot has come to the goal since the last progress
+        self.stalled = 0
+
+    def recover_when_stuck(self, pose: Pose2D, goal: Point) -> None:
+        """Clear the map when the goal has come no `progress` m closer for `recovery_steps` steps: false
+        alarms can wall the robot in for good (as move_base's clear-costmap recovery, ROS navigation)."""
+        distance = euclidean_distance((pose.x, pose.y), goal)
+        if goal != self.goal or distance < self.best - self.progress:
+            self.goal, self.best, self.stalled = goal, distance, 0
+            return
+        self.stalled += 1
+        if self.stalled >= self.recovery_steps:
+            self.memory.reset()
+            self.side, self.best, self.stalled = 0.0, distance, 0
+
+    def act(self, grid: np.ndarray | None, pose: Pose2D, goal: Point) -> Command:
+        self.recover_when_stuck(pose, goal)
+        if grid is not None:
+            self.memory.add(grid, pose)
+        to_goal = bearing(pose, goal)
+        horizon = self.memory.params.horizon
+        length = min(euclidean_distance((pose.x, pose.y), goal), horizon)
+        angle = self.memory.free_direction(pose, to_goal, length, self.side, self.turn_step)
+        if angle is None:  # hemmed in on the map: turn on and look
+            return Command(0.0, (self.side or 1.0) * self.motion.max_angular)
+        offset = wrap_angle(angle - to_goal)
+        self.side = 0.0 if math.isclose(offset, 0.0, abs_tol=1e-9) else math.copysign(1.0, offset)
+        ahead = self.memory.blocked(pose, np.array([0.0]), horizon)[0]
+        return self.motion.towards(pose, polar_goal(pose, angle, length), self.slow_speed if ahead else None)
 
 
 class VisBug(Controller):
@@ -448,12 +440,17 @@ def _distance_to_line(point: Point, start: Point, end: Point) -> float:
     return abs((bx - ax) * (ay - py) - (ax - px) * (by - ay)) / length
 
 
-def make_memory(params: Mapping[str, Any] | None, layout: GridLayout) -> ObstacleMemory | None:
-    """The `memory` block of a controller config; None when absent or `steps` is 0."""
-    if not params or not int(params["steps"]):
+def make_memory(params: Mapping[str, Any] | None, layout: GridLayout) -> OccupancyMap | None:
+    """The `memory` block of a controller config as an occupancy map; None when absent or disabled."""
+    if not params or not params.get("enabled", True):
         return None
-    return ObstacleMemory(layout, float(params["threshold"]), tuple(params["rows"]), int(params["steps"]),
-                          float(params["clearance"]), float(params["horizon"]))
+    return OccupancyMap(layout, MapParams(
+        threshold=float(params["threshold"]), free_level=float(params["free_level"]),
+        rows=tuple(params["rows"]), cell=float(params["cell"]), extent=float(params["extent"]),
+        hit=float(params["hit"]), miss=float(params["miss"]), occupied=float(params["occupied"]),
+        bounds=tuple(params["bounds"]), clearance=float(params["clearance"]),
+        horizon=float(params["horizon"]),
+    ))
 
 
 def make_controller(params: Mapping[str, Any], max_linear: float, max_angular: float,
@@ -479,7 +476,13 @@ def make_controller(params: Mapping[str, Any], max_linear: float, max_angular: f
                           int(params["rows"]), float(params["slow_speed"]), tuple(params["near"]),
                           tuple(params["far"]), float(params["wall_deg"]),
                           make_memory(params.get("memory"), layout))
+    if name == "v3":
+        memory = make_memory(params["memory"], layout)
+        if memory is None:
+            raise ValueError("controller v3 steers on its map: controller.memory.enabled must be true")
+        return VersionThree(motion, memory, float(params["slow_speed"]), float(params["turn_step_deg"]),
+                            int(params["recovery_steps"]), float(params["progress"]))
     if name == "visbug":
         return VisBug(motion, float(params["threshold"]), int(params["rows"]), float(params["hug_rate"]),
                       float(params["m_line_tolerance"]), half_fov)
-    raise ValueError(f"unknown controller {name!r}; expected v1, v2, visbug or blind")
+    raise ValueError(f"unknown controller {name!r}; expected v1, v2, v3, visbug or blind")

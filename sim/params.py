@@ -144,7 +144,7 @@ class AcquisitionParams:
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any]) -> AcquisitionParams:
-        """From `cfg.acquire`; the stage's own keys (bags, workers, heldout, ...) are ignored."""
-        params = _build(cls, cfg, frozenset({"bags", "bags_per_world", "workers", "heldout"}))
+        """From `cfg.acquire`; the stage's own keys (bags, workers, mixed, heldout, ...) are ignored."""
+        params = _build(cls, cfg, frozenset({"bags", "bags_per_world", "workers", "mixed", "heldout"}))
         lo, hi = params.turn_deg
         return cls(**{**params.__dict__, "turn_deg": (float(lo), float(hi))})

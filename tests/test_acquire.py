@@ -40,6 +40,20 @@ def test_plan_rejects_a_heldout_family_equal_to_the_training_family() -> None:
         plan(compose(["world=unknown"]))
 
 
+def test_plan_records_mixed_families_with_their_own_changes_to_the_world() -> None:
+    jobs = plan(compose(["acquire.bags=3", "acquire.bags_per_world=2", "acquire.heldout.bags=1",
+                         "+acquire.mixed.sparse={bags:3,obstacle_count:[4,6]}"]))
+    assert [(j.family, j.recordings) for j in jobs] == [
+        ("dense", 2), ("dense", 1), ("sparse", 2), ("sparse", 1), ("unknown", 1)]
+    sparse = [j for j in jobs if j.family == "sparse"]
+    assert sparse[0].world["obstacle_count"] == [4, 6] and jobs[0].world["obstacle_count"] == [12, 18]
+    assert sparse[0].params_hash != jobs[0].params_hash
+    with pytest.raises(ConfigError, match=r"acquire\.mixed\.dense"):
+        plan(compose(["+acquire.mixed.dense={bags:2}"]))
+    with pytest.raises(ConfigError, match=r"acquire\.heldout"):
+        plan(compose(["+acquire.mixed.unknown={bags:2}"]))
+
+
 def test_bag_names_carry_the_recording_parameters() -> None:
     base = plan(compose())[0]
     assert plan(compose(["acquire.bags=999", "acquire.workers=1"]))[0].params_hash == base.params_hash

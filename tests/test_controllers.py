@@ -15,9 +15,7 @@ from pipeline.oracle import laser_grid
 from sim.controllers import (
     Blind,
     Greenlight,
-    GridLayout,
     Motion,
-    ObstacleMemory,
     VersionOne,
     VersionTwo,
     VisBug,
@@ -25,9 +23,11 @@ from sim.controllers import (
     goal_reached,
     greenlight,
     make_controller,
+    make_memory,
     polar_goal,
     zone_columns,
 )
+from sim.occupancy import GridLayout, OccupancyMap
 from sim.types import LaserScanData, Pose2D
 
 P, R = 16, 5
@@ -49,13 +49,14 @@ def v1() -> VersionOne:
                       small_deg=35.0, large_deg=60.0, around_deg=90.0)
 
 
-def v2(memory: ObstacleMemory | None = None) -> VersionTwo:
+def v2(memory: OccupancyMap | None = None) -> VersionTwo:
     return VersionTwo(MOTION, threshold=0.5, max_detour_deg=120.0, rows=8, slow_speed=0.2, near=(65.0, 0.9),
                       far=(35.0, 1.6), wall_deg=90.0, memory=memory)
 
 
-def memory(steps: int = 40) -> ObstacleMemory:
-    return ObstacleMemory(LAYOUT, threshold=0.35, rows=(2, 10), steps=steps, clearance=0.45, horizon=1.5)
+def memory() -> OccupancyMap:
+    """The map of the v2 config."""
+    return make_memory(compose(["controller=v2"]).controller.memory, LAYOUT)
 
 
 def subgoal_angle(pose: Pose2D, subgoal: tuple[float, float]) -> float:
@@ -233,16 +234,16 @@ def test_memory_turns_away_from_an_obstacle_beside_the_path() -> None:
     assert math.degrees(subgoal_angle(ORIGIN, controller.subgoal)) < 0  # away from it, to the right
 
 
-def test_memory_ignores_the_unseen_rows_and_forgets_old_grids() -> None:
-    near_only = memory()
-    near_only.add(grid_with([2], rows=slice(0, 2)), ORIGIN)
-    assert near_only.detour(ORIGIN, AHEAD, 1.0) is None
-    short = memory(steps=2)
-    short.add(grid_with([2], rows=slice(2, 4)), ORIGIN)
-    assert short.detour(ORIGIN, AHEAD, 1.0) is not None
+def test_memory_lets_the_robot_on_once_a_false_alarm_is_seen_free() -> None:
+    controller = v2(memory())
+    controller.act(grid_with([2], rows=slice(6, 10)), ORIGIN, AHEAD)   # 2.2 m ahead, rows the map clears
+    controller.reset()
+    remembered = memory()
+    remembered.add(grid_with([2], rows=slice(6, 10)), ORIGIN)
     for _ in range(2):
-        short.add(np.zeros((P, R)), ORIGIN)
-    assert short.detour(ORIGIN, AHEAD, 1.0) is None
+        remembered.add(np.zeros((P, R)), ORIGIN)                      # seen free twice since
+    command = v2(remembered).act(np.zeros((P, R)), ORIGIN, AHEAD)
+    assert command.linear > 0 and command.angular == pytest.approx(0.0)
 
 
 # --- VisBug and blind ------------------------------------------------------------------------
@@ -272,14 +273,14 @@ def test_blind_drives_into_anything() -> None:
     assert command.linear == pytest.approx(0.4) and command.angular == pytest.approx(0.0)
 
 
-@pytest.mark.parametrize("name", ["v1", "v2", "visbug", "blind"])
+@pytest.mark.parametrize("name", ["v1", "v2", "v3", "visbug", "blind"])
 def test_make_controller_builds_each_config(name: str) -> None:
     controller_cfg = compose([f"controller={'v2' if name == 'blind' else name}"]).controller
     params = {**controller_cfg, "name": name}
     controller = make_controller(params, max_linear=0.5, max_angular=1.0, half_fov=math.radians(29),
                                  layout=LAYOUT)
     assert controller.act(np.zeros((P, R)), ORIGIN, AHEAD).linear > 0
-    assert (getattr(controller, "memory", None) is not None) == (name == "v2")
+    assert (getattr(controller, "memory", None) is not None) == (name in ("v2", "v3"))
 
 
 # --- laser oracle ----------------------------------------------------------------------------

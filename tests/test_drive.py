@@ -35,7 +35,7 @@ LIMITS = Limits(0.2, 150.0, 1, 0.3)
 DISTANCES, EDGES = label_distances(3.0, 16), range_edges(math.radians(58.0), 5)
 
 
-def controller(name: str = "v2") -> Controller:
+def controller(name: str = "v3") -> Controller:
     params = {**config.compose([f"controller={'v2' if name == 'blind' else name}"]).controller, "name": name}
     return make_controller(params, ROBOT.max_linear, ROBOT.max_angular, math.radians(29.0),
                            GridLayout.from_edges(DISTANCES, EDGES, 1.0))

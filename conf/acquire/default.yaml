@@ -2,6 +2,8 @@
 bags: 400                 # recordings of the training family (world group)
 bags_per_world: 12        # recordings per generated world, simulated in one go
 workers: 0                # simulator processes; 0 = one per core
+mixed: {}                 # more known families for the training pool, e.g. {sparse: {bags: 150,
+                          # obstacle_count: [4, 6]}}: the training world's settings with these changed
 heldout:                  # a second family recorded alongside, the test split; its worlds take
   family: unknown         # the training world's settings, only the family (shapes, looks) changes
   bags: 60

@@ -1,6 +1,6 @@
 # Closed-loop avoidance (thesis 4.5) on waypoint loops, and the simulation prototype tests (4.4.3).
 families: [sparse, dense, unknown]
-seeds: 10                 # loops per family, each driven by camera, oracle and blind
+seeds: 20                 # loops per family, each driven by camera, oracle and blind
 workers: 0                # episode processes; 0 = one per core (results do not depend on it)
 model: data/model/model.ts   # the TorchScript export of the train stage
 bags: data/bags              # recorded bags, for bag_predictions.mp4
@@ -19,6 +19,7 @@ loop:                     # thesis Fig. 15: four waypoints, obstacles on the pat
     unknown: [1, 3]
 prototype:
   empty_frames: 12        # views of an empty arena
+  rise: 0.5               # probability at which a row counts as rising (distances test)
   empty_limit: 0.5        # 95 % of empty views must stay below this in every cell
   distances: [1.2, 1.6, 2.0, 2.4, 2.8, 3.2, 3.6]   # m, post surface straight ahead
   pass_distance_fraction: 0.8                      # share of distances within two rows

@@ -1,0 +1,14 @@
+# Occupancy map in the odometry frame (sim/occupancy.py): what the grids showed stays on the way once it
+# left the 58 deg view, and what the camera later sees free is cleared.
+enabled: true
+threshold: 0.45           # a row above it places the obstacle at its tip (0.35 and 0.45 measured: 0.45)
+free_level: 0.2           # a tip before the rising row, below it, is seen free
+rows: [0, 10]             # rows used: farther ones see the walls
+cell: 0.1                 # m
+extent: 24.0              # m, side of the square map around where the drive starts
+hit: 1.0                  # log-odds per sighting: one sighting marks a cell occupied
+miss: 0.4                 # log-odds per free view
+occupied: 0.5             # log-odds above which a cell blocks
+bounds: [-2.0, 3.0]       # log-odds clamp: a false alarm clears in a few free views
+clearance: 0.55           # m either side of a path: robot radius 0.27 plus the tips' error
+horizon: 1.5              # m of path checked; a detour's intermediary goal lies this far

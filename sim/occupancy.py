@@ -1,0 +1,134 @@
+"""An occupancy map in the odometry frame, built from the (P, R) obstacle grids of the camera or the
+laser oracle, so that an obstacle that left the 58 deg view still blocks the way, and a false alarm
+the camera later sees free stops blocking it.
+
+Where a grid cell points: `grid[k, r]` is 1 when an obstacle lies within `reach` of the virtual pose
+d_k ahead, in range r. Going down a column, the first row k that rises places the obstacle at the far
+tip of that row's sector (d_k ahead, then `reach` along the range's bearing): the sector of row k - 1,
+0.2 m behind, was still free. The tips of the rows before it are seen free. Rows after it lie behind
+the obstacle and say nothing new.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.types import Pose2D
+
+
+@dataclass(frozen=True)
+class GridLayout:
+    """Where the cells of a (P, R) grid lie: `distances` d_k ahead (m), `bearings` each range's centre
+    (rad, left positive, column 0 leftmost), `reach` the eq. 9 threshold."""
+
+    distances: np.ndarray
+    bearings: np.ndarray
+    reach: float
+
+    @classmethod
+    def from_edges(cls, distances: np.ndarray, range_edges: np.ndarray, reach: float) -> GridLayout:
+        edges = np.asarray(range_edges, dtype=np.float64)
+        return cls(np.asarray(distances, dtype=np.float64), (edges[:-1] + edges[1:]) / 2, float(reach))
+
+    def tips(self) -> tuple[np.ndarray, np.ndarray]:
+        """(P, R) robot-frame x and y of each cell's sector tip."""
+        x = self.distances[:, None] + self.reach * np.cos(self.bearings)[None, :]
+        y = np.broadcast_to(self.reach * np.sin(self.bearings)[None, :], x.shape)
+        return x, y
+
+
+@dataclass(frozen=True)
+class MapParams:
+    """Log-odds occupancy: a cell is occupied above `occupied`; one `hit` per rising row, one `miss` per
+    tip seen below `free_level`; clamped to `bounds` so that either can be undone in a few views."""
+
+    threshold: float           # a row above it rises: the obstacle's tip
+    free_level: float          # a tip below it is seen free
+    rows: tuple[int, int]      # [first, stop) rows used: nearer ones lie out of view, farther see walls
+    cell: float                # m
+    extent: float              # m, side of the square map around the odometry origin
+    hit: float
+    miss: float
+    occupied: float
+    bounds: tuple[float, float]
+    clearance: float           # m either side of a path: the robot's radius plus the tips' error
+    horizon: float             # m of path checked ahead
+
+
+class OccupancyMap:
+    """Log-odds cells in the odometry frame, updated from each grid at the pose it was seen from."""
+
+    def __init__(self, layout: GridLayout, params: MapParams) -> None:
+        self.params = params
+        self.rows = slice(*params.rows)
+        tip_x, tip_y = layout.tips()
+        self.tip_x, self.tip_y = tip_x[self.rows], tip_y[self.rows]
+        self.size = math.ceil(params.extent / params.cell)
+        self.log_odds = np.zeros((self.size, self.size), np.float32)
+        self._occupied: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self.log_odds[:] = 0.0
+        self._occupied = None
+
+    def add(self, grid: np.ndarray, pose: Pose2D) -> None:
+        near = grid[self.rows]
+        rising = near > self.params.threshold
+        first = np.where(rising.any(axis=0), rising.argmax(axis=0), len(near))
+        row = np.arange(len(near))[:, None]
+        hit = row == first[None, :]
+        miss = (row < first[None, :]) & (near < self.params.free_level)
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        x = pose.x + c * self.tip_x - s * self.tip_y
+        y = pose.y + s * self.tip_x + c * self.tip_y
+        for cells, change in ((miss, -self.params.miss), (hit, self.params.hit)):
+            i, j = self._index(x[cells], y[cells])
+            np.add.at(self.log_odds, (i, j), change)
+        np.clip(self.log_odds, *self.params.bounds, out=self.log_odds)
+        self._occupied = None
+
+    def _index(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cell indices of the points inside the map (the others are dropped)."""
+        half = self.size / 2
+        i = np.floor(x / self.params.cell + half).astype(np.int64)
+        j = np.floor(y / self.params.cell + half).astype(np.int64)
+        inside = (i >= 0) & (i < self.size) & (j >= 0) & (j < self.size)
+        return i[inside], j[inside]
+
+    def occupied(self) -> np.ndarray:
+        """(N, 2) odometry-frame centres of the occupied cells."""
+        if self._occupied is None:
+            i, j = np.nonzero(self.log_odds > self.params.occupied)
+            half = self.size / 2
+            self._occupied = np.stack([(i - half + 0.5), (j - half + 0.5)], axis=1) * self.params.cell
+        return self._occupied
+
+    def blocked(self, pose: Pose2D, angles: np.ndarray, length: float) -> np.ndarray:
+        """Per direction (rad from the heading, left positive): whether an occupied cell lies within
+        `clearance` of the straight path `length` m long from the robot along it."""
+        points = self.occupied()
+        if not len(points):
+            return np.zeros(len(angles), bool)
+        dx, dy = points[:, 0] - pose.x, points[:, 1] - pose.y
+        heading = pose.yaw + np.asarray(angles)[:, None]
+        c, s = np.cos(heading), np.sin(heading)
+        along, across = dx * c + dy * s, dy * c - dx * s
+        inside = (along > 0) & (along < length) & (np.abs(across) < self.params.clearance)
+        return inside.any(axis=1)
+
+    def free_direction(self, pose: Pose2D, target_bearing: float, length: float, side: float,
+                       step: float) -> float | None:
+        """The direction (rad from the heading) nearest to `target_bearing` whose path of `length` m is
+        free, searched in `step`s first on `side` (+1 left, -1 right, 0 both alternately) up to half a
+        turn, then on the other side; None when none is free."""
+        turns = np.arange(1, int(math.pi / step) + 1) * step
+        if side == 0.0:
+            offsets = np.concatenate([[0.0], np.stack([turns, -turns], axis=1).ravel()])
+        else:
+            offsets = np.concatenate([[0.0], side * turns, -side * turns])
+        angles = target_bearing + offsets
+        free = ~self.blocked(pose, angles, length)
+        return float(angles[free.argmax()]) if free.any() else None
