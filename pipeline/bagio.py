@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any, Protocol, Self
+from typing import Any, Self
 
 import numpy as np
 import yaml
@@ -26,6 +26,7 @@ from rosbags.typesys import Stores, get_typestore
 from pipeline import cdr, mcapscan
 from pipeline.errors import BagError, MessageTypeError, MissingTopicError
 from pipeline.images import message_to_rgb, resize_to_model
+from sim.types import CameraFrame, LaserScanData, OdometryData
 
 PARTIAL_SUFFIX = ".partial"
 ROS2_STORAGE_SUFFIXES = (".mcap", ".db3")
@@ -39,36 +40,6 @@ TF_TYPE = "tf2_msgs/msg/TFMessage"
 HUMBLE = get_typestore(Stores.ROS2_HUMBLE)
 _YamlLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # the C parser is ~20x faster
 RawMessages = list[tuple[str, bytes | memoryview]]  # (message type, serialized message) of one topic
-
-
-# --- what the simulator hands the writer (duck typed: sim.types satisfies these) -------------
-
-
-class CameraFrameLike(Protocol):
-    stamp: float
-    rgb: np.ndarray
-
-
-class LaserScanLike(Protocol):
-    stamp: float
-    angle_min: float
-    angle_increment: float
-    range_min: float
-    range_max: float
-    ranges: np.ndarray
-
-
-class Pose2DLike(Protocol):
-    x: float
-    y: float
-    yaw: float
-
-
-class OdometryLike(Protocol):
-    stamp: float
-    pose: Pose2DLike
-    linear: float
-    angular: float
 
 
 class _NamesFromConfig:
@@ -107,10 +78,10 @@ class FrameNames(_NamesFromConfig):
 def write_bag(
     path: Path,
     *,
-    camera: Sequence[CameraFrameLike],
-    scans: Sequence[LaserScanLike],
-    odometry: Sequence[OdometryLike],
-    ground_truth: Sequence[OdometryLike],
+    camera: Sequence[CameraFrame],
+    scans: Sequence[LaserScanData],
+    odometry: Sequence[OdometryData],
+    ground_truth: Sequence[OdometryData],
     topics: TopicNames,
     frames: FrameNames,
     metadata: Mapping[str, str],
@@ -154,10 +125,10 @@ def _staging_dir(path: Path) -> Path:
 
 def _write_messages(
     writer: Writer,
-    camera: Sequence[CameraFrameLike],
-    scans: Sequence[LaserScanLike],
-    odometry: Sequence[OdometryLike],
-    ground_truth: Sequence[OdometryLike],
+    camera: Sequence[CameraFrame],
+    scans: Sequence[LaserScanData],
+    odometry: Sequence[OdometryData],
+    ground_truth: Sequence[OdometryData],
     topics: TopicNames,
     frames: FrameNames,
     laser_mount_yaw: float,
@@ -233,7 +204,7 @@ def _quaternion(yaw: float) -> object:
 _ZERO_COVARIANCE = np.zeros(36, dtype=np.float64)
 
 
-def _odometry_msg(odom: OdometryLike, parent: str, child: str) -> object:
+def _odometry_msg(odom: OdometryData, parent: str, child: str) -> object:
     types = HUMBLE.types
     vector = types["geometry_msgs/msg/Vector3"]
     pose = types["geometry_msgs/msg/Pose"](

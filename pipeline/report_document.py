@@ -6,6 +6,7 @@ Building the content once and rendering it twice keeps report.md and report.tex 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 
@@ -57,6 +58,18 @@ class Section:
     title: str
     blocks: list[Block] = field(default_factory=list)
     subsections: list[Section] = field(default_factory=list)
+
+
+def render_section(section: Section, depth: int, heading: Callable[[str, int], str],
+                   block: Callable[[Block], list[str]]) -> list[str]:
+    """The lines of `section` at `depth` (0 for a top-level section) and its subsections, in either
+    format: `heading` writes a title at a depth, `block` one block; a blank line follows each."""
+    lines = [heading(section.title, depth), ""]
+    for item in section.blocks:
+        lines += [*block(item), ""]
+    for subsection in section.subsections:
+        lines += render_section(subsection, depth + 1, heading, block)
+    return lines
 
 
 @dataclass

@@ -13,8 +13,8 @@ from pipeline.report_document import (
     FileLink,
     Note,
     Paragraph,
-    Section,
     Table,
+    render_section,
 )
 
 # `<`, `>`, `|` and `\\` as math symbols: the text commands for them need the TS1 fonts, which pdflatex
@@ -65,19 +65,14 @@ def render_latex(document: Document) -> str:
         "",
     ]
     for section in document.sections:
-        lines += _section(section, depth=0)
+        lines += render_section(section, 0, _heading, _block)
     lines.append(r"\end{document}")
     return "\n".join(lines) + "\n"
 
 
-def _section(section: Section, depth: int) -> list[str]:
+def _heading(title: str, depth: int) -> str:
     command = _SECTION_COMMANDS[min(depth, len(_SECTION_COMMANDS) - 1)]
-    lines = [rf"\{command}{{{escape_latex(section.title)}}}", ""]
-    for block in section.blocks:
-        lines += [*_block(block), ""]
-    for subsection in section.subsections:
-        lines += _section(subsection, depth + 1)
-    return lines
+    return rf"\{command}{{{escape_latex(title)}}}"
 
 
 def _block(block: Block) -> list[str]:

@@ -12,8 +12,8 @@ from pipeline.report_document import (
     FileLink,
     Note,
     Paragraph,
-    Section,
     Table,
+    render_section,
 )
 
 # Characters that would otherwise turn parameter names like `safe_d` into emphasis or break a table.
@@ -27,17 +27,12 @@ def escape_markdown(text: str) -> str:
 def render_markdown(document: Document) -> str:
     lines = [f"# {escape_markdown(document.title)}", ""]
     for section in document.sections:
-        lines += _section(section, level=2)
+        lines += render_section(section, 0, _heading, _block)
     return "\n".join(lines).rstrip() + "\n"
 
 
-def _section(section: Section, level: int) -> list[str]:
-    lines = [f"{'#' * level} {escape_markdown(section.title)}", ""]
-    for block in section.blocks:
-        lines += [*_block(block), ""]
-    for subsection in section.subsections:
-        lines += _section(subsection, level + 1)
-    return lines
+def _heading(title: str, depth: int) -> str:
+    return f"{'#' * (depth + 2)} {escape_markdown(title)}"  # the document title is the only `#`
 
 
 def _block(block: Block) -> list[str]:

@@ -444,13 +444,7 @@ def make_memory(params: Mapping[str, Any] | None, layout: GridLayout) -> Occupan
     """The `memory` block of a controller config as an occupancy map; None when absent or disabled."""
     if not params or not params.get("enabled", True):
         return None
-    return OccupancyMap(layout, MapParams(
-        threshold=float(params["threshold"]), free_level=float(params["free_level"]),
-        rows=tuple(params["rows"]), cell=float(params["cell"]), extent=float(params["extent"]),
-        hit=float(params["hit"]), miss=float(params["miss"]), occupied=float(params["occupied"]),
-        bounds=tuple(params["bounds"]), clearance=float(params["clearance"]),
-        horizon=float(params["horizon"]),
-    ))
+    return OccupancyMap(layout, MapParams.from_dict(params))
 
 
 def make_controller(params: Mapping[str, Any], max_linear: float, max_angular: float,

@@ -12,10 +12,13 @@ the obstacle and say nothing new.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from sim.params import build_dataclass
 from sim.types import Pose2D
 
 
@@ -47,7 +50,7 @@ class MapParams:
 
     threshold: float           # a row above it rises: the obstacle's tip
     free_level: float          # a tip below it is seen free
-    rows: tuple[int, int]      # [first, stop) rows used: nearer ones lie out of view, farther see walls
+    rows: tuple[int, int]      # [first, stop) rows used: farther ones see the arena walls
     cell: float                # m
     extent: float              # m, side of the square map around the odometry origin
     hit: float
@@ -56,6 +59,11 @@ class MapParams:
     bounds: tuple[float, float]
     clearance: float           # m either side of a path: the robot's radius plus the tips' error
     horizon: float             # m of path checked ahead
+
+    @classmethod
+    def from_dict(cls, cfg: Mapping[str, Any]) -> MapParams:
+        """From a controller's `memory` block; its `enabled` switch belongs to the controller."""
+        return build_dataclass(cls, cfg, frozenset({"enabled"}))
 
 
 class OccupancyMap:

@@ -10,7 +10,8 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 
-def _build(cls: type[T], cfg: Mapping[str, Any], ignore: frozenset[str] = frozenset(), **nested: Any) -> T:
+def build_dataclass(cls: type[T], cfg: Mapping[str, Any], ignore: frozenset[str] = frozenset(),
+                    **nested: Any) -> T:
     """Take the dataclass's fields from `cfg`; unknown keys are an error (typos), `ignore`d ones are not."""
     names = {f.name for f in fields(cls)}  # type: ignore[arg-type]
     unknown = set(cfg) - names - ignore - set(nested)
@@ -78,11 +79,11 @@ class RobotParams:
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any]) -> RobotParams:
         """From `cfg.robot`; `topics` and `frames` belong to the bag writer and are ignored."""
-        return _build(
+        return build_dataclass(
             cls, cfg, frozenset({"topics", "frames"}),
-            camera=_build(CameraParams, cfg.get("camera", {})),
-            laser=_build(LaserParams, cfg.get("laser", {})),
-            odometry=_build(OdometryParams, cfg.get("odometry", {})),
+            camera=build_dataclass(CameraParams, cfg.get("camera", {})),
+            laser=build_dataclass(LaserParams, cfg.get("laser", {})),
+            odometry=build_dataclass(OdometryParams, cfg.get("odometry", {})),
         )
 
 
@@ -120,7 +121,8 @@ class WorldSpec:
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any], seed: int) -> WorldSpec:
         """From `cfg.world` and the world's seed."""
-        spec = _build(cls, cfg, randomize=_build(Randomize, cfg.get("randomize", {})), seed=int(seed))
+        randomize = build_dataclass(Randomize, cfg.get("randomize", {}))
+        spec = build_dataclass(cls, cfg, randomize=randomize, seed=int(seed))
         lo, hi = spec.obstacle_count
         return cls(**{**spec.__dict__, "obstacle_count": (int(lo), int(hi))})
 
@@ -145,6 +147,7 @@ class AcquisitionParams:
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any]) -> AcquisitionParams:
         """From `cfg.acquire`; the stage's own keys (bags, workers, mixed, heldout, ...) are ignored."""
-        params = _build(cls, cfg, frozenset({"bags", "bags_per_world", "workers", "mixed", "heldout"}))
+        stage_keys = frozenset({"bags", "bags_per_world", "workers", "mixed", "heldout"})
+        params = build_dataclass(cls, cfg, stage_keys)
         lo, hi = params.turn_deg
         return cls(**{**params.__dict__, "turn_deg": (float(lo), float(hi))})

@@ -235,14 +235,10 @@ def test_memory_turns_away_from_an_obstacle_beside_the_path() -> None:
 
 
 def test_memory_lets_the_robot_on_once_a_false_alarm_is_seen_free() -> None:
-    controller = v2(memory())
-    controller.act(grid_with([2], rows=slice(6, 10)), ORIGIN, AHEAD)   # 2.2 m ahead, rows the map clears
-    controller.reset()
     remembered = memory()
-    remembered.add(grid_with([2], rows=slice(6, 10)), ORIGIN)
-    for _ in range(2):
-        remembered.add(np.zeros((P, R)), ORIGIN)                      # seen free twice since
-    command = v2(remembered).act(np.zeros((P, R)), ORIGIN, AHEAD)
+    remembered.add(grid_with([2], rows=slice(2, 10)), ORIGIN)          # 1.4 m ahead: on the path checked
+    assert v2(remembered).act(np.zeros((P, R)), ORIGIN, AHEAD).linear == 0.0  # seen free once: blocks
+    command = v2(remembered).act(np.zeros((P, R)), ORIGIN, AHEAD)             # twice: cleared
     assert command.linear > 0 and command.angular == pytest.approx(0.0)
 
 
