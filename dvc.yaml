@@ -6,10 +6,21 @@ stages:
     cmd: python -m pipeline.acquire
     deps:
       - pipeline/acquire.py
+      - pipeline/patrol.py
+      - pipeline/recording.py
+      - pipeline/oracle.py
+      - pipeline/labels.py
       - pipeline/bagio.py
       - pipeline/cdr.py
-      # the simulator side the recordings come from (not the controllers, scenarios or map of drive)
+      - pipeline/mcapscan.py
+      - pipeline/images.py
+      # the simulator side the recordings come from: the straight runs, and the patrols' loops and driver
       - sim/acquisition.py
+      - sim/patrol.py
+      - sim/episode.py
+      - sim/scenarios.py
+      - sim/controllers.py
+      - sim/occupancy.py
       - sim/bullet.py
       - sim/geometry.py
       - sim/params.py
@@ -24,6 +35,13 @@ stages:
       - world
       - robot
       - acquire
+      # the label grid the patrols' laser driver sees
+      - extract.distance
+      - extract.positions
+      - extract.spacing
+      - extract.ranges
+      - extract.span_deg
+      - extract.threshold
     outs:
       - data/bags:
           persist: true   # bags recorded with the same parameters are reused (thesis 4.4.5)

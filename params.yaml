@@ -54,6 +54,55 @@ robot:
     camera: xtion_rgb_optical_frame
     laser: base_laser_link
 acquire:
+  patrol:
+    driver:
+      memory:
+        enabled: true
+        threshold: 0.45
+        free_level: 0.2
+        rows:
+        - 0
+        - 10
+        cell: 0.1
+        extent: 24.0
+        hit: 1.0
+        miss: 0.4
+        occupied: 0.5
+        bounds:
+        - -2.0
+        - 3.0
+        clearance: 0.55
+        horizon: 1.5
+      name: v3
+      turn_step_deg: 10.0
+      recovery_steps: 100
+      progress: 0.3
+      slow_speed: 0.3
+      speed: 0.35
+      gain: 2.0
+      heading_gate_deg: 25.0
+      goal_tolerance: 0.3
+    loops: 40
+    families:
+    - sparse
+    - dense
+    loop:
+      side: 3.5
+      waypoint_clearance: 0.8
+      gap: 1.5
+      distractors:
+        sparse:
+        - 0
+        - 1
+        dense:
+        - 3
+        - 5
+        unknown:
+        - 1
+        - 3
+    control_hz: 5.0
+    timeout_s: 150.0
+    max_collisions: 1
   bags: 400
   bags_per_world: 12
   workers: 0

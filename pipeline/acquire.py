@@ -2,6 +2,7 @@
 
 Work is planned as worlds of `bags_per_world` recordings each, every world seeded from the run's
 seed, its family and its index, so the set of bags does not depend on how many workers share them.
+`acquire.patrol` adds whole waypoint loops driven on the laser (pipeline/patrol.py), one bag each.
 Bags already recorded with the same recording parameters are reused (thesis 4.4.5 "reuse files").
 """
 
@@ -12,7 +13,6 @@ import multiprocessing as mp
 import os
 import queue
 import shutil
-import time
 from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -26,7 +26,9 @@ from pipeline.cli import run_stage
 from pipeline.config import params_hash
 from pipeline.errors import ConfigError, SimulationError
 from pipeline.monitor import StageMonitor, write_json
+from pipeline.patrol import PatrolJob, plan_patrols, record_patrol_job
 from pipeline.progress import bar
+from pipeline.recording import save_recording, sensor_costs
 from sim.params import FAMILIES, AcquisitionParams, RobotParams, WorldSpec
 
 BAGS_DIR = Path("data/bags")
@@ -63,9 +65,9 @@ def world_seed(seed: int, family: str, world_index: int) -> int:
     return int(sequence.generate_state(1)[0])
 
 
-def plan(cfg: DictConfig) -> list[WorldJob]:
-    """Every world to simulate: the training family, the `mixed` ones (also for training), then the
-    held-out family (the test split)."""
+def plan(cfg: DictConfig) -> list[WorldJob | PatrolJob]:
+    """Every world to simulate: the training family, the `mixed` ones (also for training), the held-out
+    family (the test split), then the patrols (training)."""
     acquire = cfg.acquire
     per_world = int(acquire.bags_per_world)
     if per_world < 1:
@@ -104,21 +106,7 @@ def plan(cfg: DictConfig) -> list[WorldJob]:
                 acquisition=acquisition, topics=dict(robot["topics"]), frames=dict(robot["frames"]),
                 params_hash=digest,
             ))
-    return jobs
-
-
-SENSOR_CALIBRATION_CALLS = 10
-
-
-def sensor_costs(sim: Any, calls: int = SENSOR_CALIBRATION_CALLS) -> tuple[float, float]:
-    """Seconds of one camera render and one laser scan in this world, at the robot's pose."""
-    start = time.perf_counter()
-    for _ in range(calls):
-        sim.camera()
-    middle = time.perf_counter()
-    for _ in range(calls):
-        sim.scan()
-    return (middle - start) / calls, (time.perf_counter() - middle) / calls
+    return [*jobs, *plan_patrols(cfg)]
 
 
 def record_world(job: WorldJob, out_dir: Path,
@@ -134,35 +122,12 @@ def record_world(job: WorldJob, out_dir: Path,
     robot = RobotParams.from_dict(job.robot)
     spec = WorldSpec.from_dict({k: v for k, v in job.world.items()}, seed=job.world_seed)
     params = AcquisitionParams.from_dict(job.acquisition)
-    topics, frames = bagio.TopicNames.from_cfg(job.topics), bagio.FrameNames.from_cfg(job.frames)
     rng = np.random.default_rng(job.world_seed)
     entries = []
     with Simulator(spec, robot, seed=job.world_seed) as sim:
         for index, recording in enumerate(record(sim, params, job.recordings, rng)):
-            name = job.bag_name(index)
-            entry = {
-                "name": name, "family": job.family, "world_index": job.world_index,
-                "world_seed": job.world_seed, "recording": index, "kind": recording.kind,
-                "frames": len(recording.camera),
-                "length_m": round(math.dist((recording.start.x, recording.start.y),
-                                            (recording.goal.x, recording.goal.y)), 4),
-                "duration_s": round(recording.camera[-1].stamp - recording.camera[0].stamp, 4)
-                if recording.camera else 0.0,
-                "collisions": recording.collisions,
-                "state_timeouts": {str(k): v for k, v in sorted(recording.timeouts.items())},
-                "params_hash": job.params_hash,
-            }
-            if not (out_dir / name).exists():
-                bagio.write_bag(
-                    out_dir / name, camera=recording.camera, scans=recording.scans,
-                    odometry=recording.odometry, ground_truth=recording.ground_truth,
-                    topics=topics, frames=frames, laser_mount_yaw=robot.laser.mount_yaw,
-                    metadata={k: str(entry[k]) for k in
-                              ("family", "world_seed", "world_index", "recording", "kind", "params_hash")},
-                )
-            entries.append(entry)
-            if progress is not None:
-                progress.put(len(recording.camera))
+            length = math.dist((recording.start.x, recording.start.y), (recording.goal.x, recording.goal.y))
+            entries.append(save_recording(job, index, recording, length, out_dir, progress))
         costs = sensor_costs(sim)
     if len(entries) != job.recordings:
         raise SimulationError(f"world {job.family}#{job.world_index} (seed {job.world_seed}) produced "
@@ -170,7 +135,7 @@ def record_world(job: WorldJob, out_dir: Path,
     return entries, costs
 
 
-def _reusable(job: WorldJob, out_dir: Path,
+def _reusable(job: WorldJob | PatrolJob, out_dir: Path,
               previous: dict[str, dict[str, Any]]) -> list[dict[str, Any]] | None:
     """The world's manifest entries when every one of its bags is already on disk."""
     entries = [previous.get(name) for name in job.bag_names]
@@ -187,8 +152,10 @@ def _init_worker(progress: Any) -> None:
     _progress_queue = progress
 
 
-def _run_job(args: tuple[WorldJob, Path]) -> tuple[list[dict[str, Any]], tuple[float, float]]:
+def _run_job(args: tuple[WorldJob | PatrolJob, Path]) -> tuple[list[dict[str, Any]], tuple[float, float]]:
     job, out_dir = args
+    if isinstance(job, PatrolJob):
+        return record_patrol_job(job, out_dir, _progress_queue)
     return record_world(job, out_dir, _progress_queue)
 
 
@@ -219,7 +186,7 @@ def acquire(cfg: DictConfig, out_dir: Path = BAGS_DIR, report_dir: Path = REPORT
     return metrics
 
 
-def _run_jobs(jobs: list[WorldJob], out_dir: Path, workers: int
+def _run_jobs(jobs: list[WorldJob | PatrolJob], out_dir: Path, workers: int
               ) -> tuple[list[tuple[list[dict[str, Any]], tuple[float, float]]], int]:
     """Simulate the worlds over `workers` processes, with a bar of bags done, frames/s and ETA.
 
@@ -292,6 +259,7 @@ def _metrics(bags: list[dict[str, Any]], monitor: StageMonitor, workers: int, re
         timeouts.update(entry["state_timeouts"])
     families = Counter(entry["family"] for entry in bags)
     kinds = Counter(entry["kind"] for entry in bags)
+    closed = [entry["loop_closed"] for entry in bags if entry["kind"] == "patrol"]
     summary = monitor.summary()
     frames_recorded = int(monitor.count)
     # The stage's ceiling: every core doing nothing but render + scan, once per recorded frame.
@@ -316,6 +284,7 @@ def _metrics(bags: list[dict[str, Any]], monitor: StageMonitor, workers: int, re
         "bags_per_family": dict(sorted(families.items())),
         "bags_per_kind": dict(sorted(kinds.items())),
         "length_m_total": round(sum(entry["length_m"] for entry in bags), 2),
+        "patrol_loops_closed": round(float(np.mean(closed)), 4) if closed else None,  # the laser driver's
         "workers": workers,
         "stage": summary,
     }

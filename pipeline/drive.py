@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import itertools
-import math
 import multiprocessing as mp
 import os
 import sys
@@ -29,12 +28,11 @@ from pipeline.errors import ConfigError, InputFileError
 from pipeline.images import resize_to_model
 from pipeline.model_io import ExportedModel, load_export
 from pipeline.monitor import StageMonitor, write_json
-from pipeline.oracle import laser_grid
+from pipeline.oracle import GridGeometry
 from pipeline.progress import progress
 from pipeline.video import write_bag_video, write_drive_video
-from sim.controllers import Controller, make_controller
+from sim.controllers import Controller
 from sim.episode import EpisodeResult, Limits, run_episode
-from sim.occupancy import GridLayout
 from sim.params import FAMILIES, RobotParams, WorldSpec
 from sim.scenarios import LoopParams, Scenario, make_scenario
 from sim.simulator import Simulator
@@ -106,15 +104,13 @@ def predict(rgb: np.ndarray) -> np.ndarray:
     return _model.predict(resize_to_model(rgb, width, height))
 
 
-def grid_geometry(context: Context) -> prototype.GridGeometry:
-    return prototype.GridGeometry(_model.distances, _model.range_edges, context.threshold,
+def grid_geometry(context: Context) -> GridGeometry:
+    return GridGeometry(_model.distances, _model.range_edges, context.threshold,
                                   context.robot.radius, context.robot.laser.mount_yaw)
 
 
 def oracle_grid(scan: Any) -> np.ndarray:
-    geometry = grid_geometry(_context)
-    return laser_grid(scan, geometry.distances, geometry.range_edges, geometry.threshold,
-                      geometry.robot_radius, geometry.mount_yaw)
+    return grid_geometry(_context).laser(scan)
 
 
 def scenario_of(job: EpisodeJob, context: Context) -> Scenario:
@@ -123,9 +119,7 @@ def scenario_of(job: EpisodeJob, context: Context) -> Scenario:
 
 def controller_for(arm: str, context: Context) -> Controller:
     params = {**context.controller, "name": "blind"} if arm == "blind" else context.controller
-    half_fov = math.radians(context.robot.camera.hfov_deg) / 2
-    layout = GridLayout.from_edges(_model.distances, _model.range_edges, context.threshold)
-    return make_controller(params, context.robot.max_linear, context.robot.max_angular, half_fov, layout)
+    return grid_geometry(context).controller(params, context.robot)
 
 
 def run_job(job: EpisodeJob | PrototypeJob) -> EpisodeOutcome | tuple[str, np.ndarray, np.ndarray]:
@@ -202,11 +196,8 @@ def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
 def make_context(cfg: DictConfig, model_path: Path) -> Context:
     drive = cfg.drive
     controller = OmegaConf.to_container(cfg.controller, resolve=True)
-    distractors = OmegaConf.to_container(drive.loop.distractors, resolve=True)
-    loops = {family: LoopParams(float(drive.loop.side), float(drive.loop.waypoint_clearance),
-                                float(drive.loop.gap), tuple(distractors.get(family, [0, 0])),
-                                float(cfg.robot.diameter) / 2)
-             for family in FAMILIES}
+    loop = OmegaConf.to_container(drive.loop, resolve=True)
+    loops = {family: LoopParams.from_dict(loop, family, float(cfg.robot.diameter) / 2) for family in FAMILIES}
     return Context(
         model_path=model_path,
         robot=RobotParams.from_dict(cfg.robot),

@@ -182,6 +182,7 @@ class _Statistics:
 
     def __init__(self, positions: int, ranges: int) -> None:
         self.frames = 0
+        self.straight_frames = 0
         self.dropped_frames = 0
         self.known = np.zeros((positions, ranges), dtype=np.int64)
         self.positive = np.zeros((positions, ranges), dtype=np.int64)
@@ -190,12 +191,16 @@ class _Statistics:
         self.dropped: dict[str, int] = {}
         self.duplicate_messages: dict[str, int] = {}
 
-    def add(self, run: LabelledRun, duplicates: dict[str, int]) -> None:
+    def add(self, run: LabelledRun, duplicates: dict[str, int], straight: bool) -> None:
+        """`straight`: the bag drives straight runs, so a label it cannot place is an odometry or
+        tolerance failure; a patrol's turns leave labels unplaced by design and are not counted."""
         self.frames += len(run.labels)
         self.dropped_frames += run.dropped
         self.known += run.mask.sum(axis=0)
-        self.within_recording += run.within_recording.sum(axis=0)
-        self.placed += (run.within_recording & run.mask[:, :, 0]).sum(axis=0)
+        if straight:
+            self.straight_frames += len(run.labels)
+            self.within_recording += run.within_recording.sum(axis=0)
+            self.placed += (run.within_recording & run.mask[:, :, 0]).sum(axis=0)
         self.positive += (run.labels.astype(bool) & run.mask).sum(axis=0)
         for key, value in run.dropped_by_reason.items():
             self.dropped[key] = self.dropped.get(key, 0) + value
@@ -207,11 +212,14 @@ class _Statistics:
             cell_rate = self.positive / self.known
             range_rate = self.positive.sum(axis=0) / self.known.sum(axis=0)
         unknown = 1.0 - self.known[:, 0] / max(self.frames, 1)
-        beyond = 1.0 - self.within_recording / max(self.frames, 1)
-        unplaced = 1.0 - self.placed / np.maximum(self.within_recording, 1)
+        beyond = 1.0 - self.within_recording / max(self.straight_frames, 1)
+        # No frame whose run went on for d_k: nothing the odometry could have failed to place.
+        placed = self.placed / np.maximum(self.within_recording, 1)
+        unplaced = np.where(self.within_recording > 0, 1.0 - placed, 0.0)
         return {
             "unknown_fraction_per_distance": [round(float(u), 4) for u in unknown],
-            # Of those: the run had ended (structural), and odometry failed the tolerances.
+            # Of the straight runs' frames: the run had ended (structural), odometry failed the tolerances.
+            "straight_run_frames": self.straight_frames,
             "beyond_recording_fraction_per_distance": [round(float(b), 4) for b in beyond],
             "unplaced_fraction_per_distance": [round(float(u), 4) for u in unplaced],
             "positive_rate_per_cell": _rounded(cell_rate),
@@ -277,7 +285,7 @@ def run(cfg: DictConfig) -> None:
                           np.full(n, len(ledger.names), dtype=np.int32), labelled.stamps, labelled.pose)
             for i in ((np.arange(n_preview) + 0.5) * n / max(n_preview, 1)).astype(int):  # mid-quantiles
                 preview.append((labelled.images[i], labelled.labels[i], labelled.mask[i], name))
-            stats.add(labelled, contents.duplicates)
+            stats.add(labelled, contents.duplicates, straight=contents.metadata.get("kind") != "patrol")
             ledger.use(name, digest, bag_family(contents.metadata))
             elapsed = max(progress.format_dict["elapsed"], 1e-9)
             progress.set_postfix_str(f"{stats.frames / elapsed:.0f} frames/s", refresh=False)

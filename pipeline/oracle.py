@@ -1,12 +1,43 @@
 """The laser oracle: the (P, R) obstacle grid the labels would give, approximated from the current
-scan by geometry (future scans do not exist while driving). The camera's upper bound in `drive`."""
+scan by geometry (future scans do not exist while driving). The camera's upper bound in `drive`, and
+the driver of the patrol recordings in `acquire`."""
 
 from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from pipeline.labels import beam_columns
+from sim.controllers import Controller, make_controller
+from sim.occupancy import GridLayout
+from sim.params import RobotParams
 from sim.types import LaserScanData
+
+
+@dataclass(frozen=True)
+class GridGeometry:
+    """The label grid the model predicts and the oracle computes: d_k, range edges, eq. 9 threshold."""
+
+    distances: np.ndarray
+    range_edges: np.ndarray
+    threshold: float
+    robot_radius: float
+    mount_yaw: float
+
+    def laser(self, scan: LaserScanData) -> np.ndarray:
+        """The oracle's grid of one scan."""
+        return laser_grid(scan, self.distances, self.range_edges, self.threshold, self.robot_radius,
+                          self.mount_yaw)
+
+    def controller(self, params: Mapping[str, Any], robot: RobotParams) -> Controller:
+        """The controller named by `params` (a `controller` config group), reading grids of this shape."""
+        layout = GridLayout.from_edges(self.distances, self.range_edges, self.threshold)
+        half_fov = math.radians(robot.camera.hfov_deg) / 2
+        return make_controller(params, robot.max_linear, robot.max_angular, half_fov, layout)
 
 
 def scan_points(scan: LaserScanData, mount_yaw: float = 0.0) -> np.ndarray:

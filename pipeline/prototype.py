@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from sklearn.metrics import roc_auc_score
 
-from pipeline.oracle import laser_grid
+from pipeline.oracle import GridGeometry
 from sim.controllers import zone_columns, zone_means
 from sim.params import RobotParams, WorldSpec
 from sim.simulator import Simulator
@@ -32,17 +32,6 @@ class Scene:
     post: tuple[float, float] | None
 
 
-@dataclass(frozen=True)
-class GridGeometry:
-    """The label grid the model predicts and the oracle computes: d_k, range edges, eq. 9 threshold."""
-
-    distances: np.ndarray
-    range_edges: np.ndarray
-    threshold: float
-    robot_radius: float
-    mount_yaw: float
-
-
 def observe(scene: Scene, base: WorldSpec, robot: RobotParams, seed: int, predict: Predict,
             grid: GridGeometry) -> tuple[np.ndarray, np.ndarray]:
     """(prediction, laser grid) of one scene in an obstacle-free arena of the training family's look."""
@@ -51,8 +40,7 @@ def observe(scene: Scene, base: WorldSpec, robot: RobotParams, seed: int, predic
     world = replace(base, seed=seed, obstacle_count=(0, 0))
     with Simulator(world, robot, seed, start=scene.start, extra_obstacles=post) as sim:
         prediction = predict(sim.camera().rgb)
-        truth = laser_grid(sim.scan(), grid.distances, grid.range_edges, grid.threshold, grid.robot_radius,
-                           grid.mount_yaw)
+        truth = grid.laser(sim.scan())
     return prediction, truth
 
 

@@ -146,8 +146,8 @@ class AcquisitionParams:
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any]) -> AcquisitionParams:
-        """From `cfg.acquire`; the stage's own keys (bags, workers, mixed, heldout, ...) are ignored."""
-        stage_keys = frozenset({"bags", "bags_per_world", "workers", "mixed", "heldout"})
+        """From `cfg.acquire`; the stage's own keys (bags, workers, mixed, heldout, patrol) are ignored."""
+        stage_keys = frozenset({"bags", "bags_per_world", "workers", "mixed", "heldout", "patrol"})
         params = build_dataclass(cls, cfg, stage_keys)
         lo, hi = params.turn_deg
         return cls(**{**params.__dict__, "turn_deg": (float(lo), float(hi))})

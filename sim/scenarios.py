@@ -7,8 +7,9 @@ Each leg's straight line is blocked, so a controller that ignores its sensor can
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +33,13 @@ class LoopParams:
     gap: float
     distractors: tuple[int, int]
     robot_radius: float
+
+    @classmethod
+    def from_dict(cls, cfg: Mapping[str, Any], family: str, robot_radius: float) -> LoopParams:
+        """One family's loop from a `drive.loop`-shaped mapping (distractors per family, default none)."""
+        distractors = cfg.get("distractors", {}).get(family, (0, 0))
+        return cls(float(cfg["side"]), float(cfg["waypoint_clearance"]), float(cfg["gap"]),
+                   (int(distractors[0]), int(distractors[1])), robot_radius)
 
 
 @dataclass(frozen=True)

@@ -168,3 +168,20 @@ def test_reader_rejects_another_schema_version_or_shape(tmp_path: Path,
         f.attrs["distances"] = np.arange(3.0)
     with pytest.raises(SchemaError, match="labels"):
         read_dataset(other_shape)
+
+
+def test_labels_a_patrol_cannot_place_are_no_odometry_failures(tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    write_synthetic_bag(tmp_path / "bags", "straight", SyntheticRun(frames=30))
+    run(stage_config(tmp_path / "bags"))
+    alone = json.loads((tmp_path / "reports/extract/metrics.json").read_text())
+    off_line = {i: 0.5 for i in range(10, 30)}  # samples 0.5 m beside the line: no label can use them
+    write_synthetic_bag(tmp_path / "bags", "patrol", SyntheticRun(frames=30, start=10.0, drift=off_line),
+                        metadata={"kind": "patrol", "family": "dense"})
+    run(stage_config(tmp_path / "bags"))
+    both = json.loads((tmp_path / "reports/extract/metrics.json").read_text())
+    assert both["frames"]["kept"] == 60 and both["labels"]["straight_run_frames"] == 30
+    labels, alone_labels = both["labels"], alone["labels"]
+    assert labels["unplaced_fraction_per_distance"] == alone_labels["unplaced_fraction_per_distance"]
+    assert labels["unknown_fraction_per_distance"] != alone_labels["unknown_fraction_per_distance"]

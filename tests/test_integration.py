@@ -71,7 +71,9 @@ def test_stage_outputs_are_the_contracts(tiny_run: Path) -> None:
     from pipeline.dataset import read_dataset
 
     manifest = json.loads((tiny_run / "data" / "bags" / "manifest.json").read_text())
-    assert len(manifest["bags"]) == 6  # 4 training-family bags + 2 held-out
+    # 4 training-family bags + 2 held-out + 1 patrol loop
+    assert [bag["kind"] == "patrol" for bag in manifest["bags"]].count(True) == 1
+    assert len(manifest["bags"]) == 7
     dataset = read_dataset(tiny_run / "data" / "dataset.h5")
     assert len(dataset) > 0 and len(dataset.split_indices("test")) > 0
     assert (tiny_run / "data" / "model" / "model.ts").exists()

@@ -1,4 +1,8 @@
 # Acquisition state machine (thesis 4.1.3-4.1.6) and the stage around it.
+defaults:
+  - /controller@patrol.driver: v3   # the patrols' driver, pinned: sweeping `controller` re-records nothing
+  - _self_
+
 bags: 400                 # recordings of the training family (world group)
 bags_per_world: 12        # recordings per generated world, simulated in one go
 workers: 0                # simulator processes; 0 = one per core
@@ -19,3 +23,10 @@ goal_tolerance: 0.02      # m: P_s reached (state 2)
 heading_tolerance: 0.01   # rad: facing the run, turn done (states 3, 5)
 goal_slack: 0.2           # m: state 3 drops a goal whose re-measured P_g is further than this from D
 stop_distance: 0.05       # m: state 4 aborts if anything comes this close to the front (< safe_d - radius)
+patrol:                   # waypoint loops like drive's (other seeds), driven on the laser, every step recorded
+  loops: 40               # per family below; 0: no patrols
+  families: [sparse, dense]
+  loop: ${drive.loop}     # the loops' shape is the drive stage's: training sees the views of a drive
+  control_hz: ${drive.control_hz}
+  timeout_s: ${drive.timeout_s}
+  max_collisions: ${drive.max_collisions}

@@ -5,6 +5,9 @@ acquire:
   bags_per_world: 2
   heldout:
     bags: 2
+  patrol:
+    loops: 1
+    families: [sparse]
 train:
   epochs: 2
   steps_per_epoch: 5

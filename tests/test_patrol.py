@@ -1,0 +1,63 @@
+"""Patrol recordings: a waypoint loop driven on the laser becomes one bag that extract labels like any
+other, every frame at the robot's own position; the plan keeps patrol loops apart from drive's."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline import drive
+from pipeline.bagio import read_bag
+from pipeline.config import compose
+from pipeline.errors import ConfigError
+from pipeline.extract import ExtractSettings, label_bag
+from pipeline.labels import obstacle_table
+from pipeline.patrol import plan_patrols, record_patrol_job
+
+
+def test_plan_draws_loops_per_family_on_seeds_the_drive_stage_never_uses() -> None:
+    jobs = plan_patrols(compose(["acquire.patrol.loops=2"]))
+    assert [(j.family, j.world_index) for j in jobs] == [
+        ("sparse", 0), ("sparse", 1), ("dense", 0), ("dense", 1)]
+    patrol_seeds = {j.world_seed for j in plan_patrols(compose())}
+    drive_seeds = {j.seed for j in drive.plan(compose()) if isinstance(j, drive.EpisodeJob)}
+    assert len(patrol_seeds) == len(plan_patrols(compose())) and not patrol_seeds & drive_seeds
+    assert plan_patrols(compose(["acquire.patrol.loops=0"])) == []
+
+
+def test_bag_names_follow_what_shapes_a_patrol_and_only_that() -> None:
+    base = plan_patrols(compose())[0].params_hash
+    assert plan_patrols(compose(["acquire.patrol.loops=3"]))[0].params_hash == base
+    assert plan_patrols(compose(["controller=v2"]))[0].params_hash == base  # the evaluated controller
+    assert plan_patrols(compose(["acquire.patrol.driver.speed=0.3"]))[0].params_hash != base
+    assert plan_patrols(compose(["extract.threshold=0.8"]))[0].params_hash != base  # the driver's grid
+    assert plan_patrols(compose(["drive.loop.side=3.0"]))[0].params_hash != base
+
+
+def test_plan_refuses_to_patrol_the_heldout_family() -> None:
+    with pytest.raises(ConfigError, match=r"acquire\.patrol\.families.*held-out"):
+        plan_patrols(compose(["acquire.patrol.families=[sparse,unknown]"]))
+    with pytest.raises(ConfigError, match=r"acquire\.patrol\.families: 'forest'"):
+        plan_patrols(compose(["acquire.patrol.families=[forest]"]))
+
+
+def test_a_patrol_bag_labels_every_frame_at_its_own_position(tmp_path: Path) -> None:
+    cfg = compose(["acquire.patrol.loops=1", "acquire.patrol.families=[sparse]"])
+    [entry], _ = record_patrol_job(plan_patrols(cfg)[0], tmp_path)
+    assert entry["kind"] == "patrol" and entry["loop_closed"] and entry["collisions"] == 0
+    settings = ExtractSettings.from_cfg(cfg)
+    contents = read_bag(tmp_path / entry["name"], settings.topics, settings.frames,
+                        image_size=settings.image_size)
+    run = label_bag(contents, settings)
+    # Camera, scan and odometry of a step share one instant: no frame is lost to the sync.
+    assert len(run.stamps) == entry["frames"] and run.dropped == 0
+    assert run.mask[:, 0].all()
+    scans = contents.scans
+    own = obstacle_table(scans.ranges, scans.beam_angles(run.mount_yaw), settings.edges, settings.threshold,
+                         scans.range_min, scans.range_max)
+    np.testing.assert_array_equal(run.labels[:, 0], own)
+    # Straight stretches label the rows ahead; turns in place leave the far rows unknown.
+    known = run.mask[:, :, 0].mean(axis=0)
+    assert known[1] > 0.2 and known[-1] < known[1]
