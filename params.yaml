@@ -82,7 +82,7 @@ acquire:
       gain: 2.0
       heading_gate_deg: 25.0
       goal_tolerance: 0.3
-    loops: 40
+    loops: 80
     families:
     - sparse
     - dense
@@ -103,6 +103,9 @@ acquire:
     control_hz: 5.0
     timeout_s: 150.0
     max_collisions: 1
+    disturbance:
+      rate: 0.0
+      hold_s: 1.0
   bags: 400
   bags_per_world: 12
   workers: 0

@@ -17,7 +17,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.config import params_hash
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, SimulationError
 from pipeline.labels import label_distances, range_edges
 from pipeline.oracle import GridGeometry
 from pipeline.recording import save_recording, sensor_costs
@@ -95,23 +95,33 @@ def record_patrol_job(job: PatrolJob, out_dir: Path,
                       progress: Any = None) -> tuple[list[dict[str, Any]], tuple[float, float]]:
     """Drive the job's loop and write its bag; its manifest entry and the (render, scan) cost."""
     from sim.episode import Limits
-    from sim.patrol import record_patrol
+    from sim.patrol import Disturbance, Disturbed, record_patrol
     from sim.scenarios import LoopParams, make_scenario
     from sim.simulator import Simulator
 
     robot = RobotParams.from_dict(job.robot)
     patrol = job.patrol
     loop = LoopParams.from_dict(patrol["loop"], job.family, robot.radius)
-    scenario = make_scenario(job.family, job.world_seed, WorldSpec.from_dict(job.world, job.world_seed), loop)
+    base = WorldSpec.from_dict(job.world, job.world_seed)
+    try:
+        scenario = make_scenario(job.family, job.world_seed, base, loop)
+    except RuntimeError as exc:  # no loop fits the arena with these acquire.patrol.loop settings
+        raise SimulationError(f"patrol {job.bag_name(0)}: {exc}") from exc
     geometry = GridGeometry(np.array(job.grid["distances"]), np.array(job.grid["range_edges"]),
                             float(job.grid["threshold"]), robot.radius, robot.laser.mount_yaw)
     driver = patrol["driver"]
     limits = Limits(1.0 / float(patrol["control_hz"]), float(patrol["timeout_s"]),
                     int(patrol["max_collisions"]), float(driver["goal_tolerance"]))
-    with Simulator(scenario.world(WorldSpec.from_dict(job.world, job.world_seed)), robot, scenario.seed,
-                   start=scenario.start, extra_obstacles=scenario.obstacles) as sim:
-        recording, result = record_patrol(sim, scenario.goals, geometry.controller(driver, robot),
-                                          geometry.laser, limits, robot.radius)
+    controller = geometry.controller(driver, robot)
+    shove = patrol["disturbance"]
+    hold_steps = max(1, round(float(shove["hold_s"]) * float(patrol["control_hz"])))
+    if float(shove["rate"]) > 0:
+        controller = Disturbed(controller, Disturbance(float(shove["rate"]), hold_steps), robot.max_angular,
+                               np.random.default_rng(job.world_seed))
+    with Simulator(scenario.world(base), robot, scenario.seed, start=scenario.start,
+                   extra_obstacles=scenario.obstacles) as sim:
+        recording, result = record_patrol(sim, scenario.goals, controller, geometry.laser, limits,
+                                          robot.radius)
         costs = sensor_costs(sim)
     entry = save_recording(job, 0, recording, result.path_length, out_dir, progress,
                            loop_closed=result.success)

@@ -10,15 +10,49 @@ rules as any bag (extract): the frames of turns simply get their far rows masked
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from sim.controllers import Controller, Point
+from sim.controllers import Command, Controller, Point
 from sim.episode import EpisodeResult, Limits, run_episode
 from sim.simulator import Simulator
-from sim.types import CameraFrame, LaserScanData, OdometryData, Recording
+from sim.types import CameraFrame, LaserScanData, OdometryData, Pose2D, Recording
 
 LaserPerceive = Callable[[LaserScanData], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Random yaw-rate offsets, each held for `hold_steps` control steps (DART, Laskey et al. 2017):
+    the driver is pushed off its own clean path and recovers, so the recording also shows what a
+    less certain driver, the camera, runs into: obstacles closer, at the edge of the view."""
+
+    rate: float  # rad/s, the largest offset; 0 leaves the driver alone
+    hold_steps: int
+
+
+class Disturbed(Controller):
+    """`controller` with a `Disturbance` added to its angular velocity, limited to `max_angular`."""
+
+    def __init__(self, controller: Controller, disturbance: Disturbance, max_angular: float,
+                 rng: np.random.Generator) -> None:
+        super().__init__(controller.motion)
+        self.controller, self.disturbance = controller, disturbance
+        self.max_angular, self.rng = max_angular, rng
+        self._steps, self._offset = 0, 0.0
+
+    def reset(self) -> None:
+        self.controller.reset()
+        self._steps, self._offset = 0, 0.0
+
+    def act(self, grid: np.ndarray | None, pose: Pose2D, goal: Point) -> Command:
+        command = self.controller.act(grid, pose, goal)
+        if self._steps % self.disturbance.hold_steps == 0:
+            self._offset = float(self.rng.uniform(-self.disturbance.rate, self.disturbance.rate))
+        self._steps += 1
+        angular = max(-self.max_angular, min(self.max_angular, command.angular + self._offset))
+        return Command(command.linear, angular)
 
 
 def record_patrol(sim: Simulator, goals: Sequence[Point], controller: Controller, perceive: LaserPerceive,

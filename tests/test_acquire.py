@@ -28,7 +28,8 @@ def one_worker_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict
 
 
 def test_plan_splits_bags_into_seeded_worlds() -> None:
-    jobs = plan(compose(["acquire.bags=25", "acquire.bags_per_world=10", "acquire.heldout.bags=3"]))
+    jobs = plan(compose(["acquire.bags=25", "acquire.bags_per_world=10", "acquire.heldout.bags=3",
+                         "acquire.patrol.loops=0"]))
     assert [(j.family, j.recordings) for j in jobs] == [
         ("dense", 10), ("dense", 10), ("dense", 5), ("unknown", 3)]
     assert len({j.world_seed for j in jobs}) == len(jobs)
@@ -42,7 +43,7 @@ def test_plan_rejects_a_heldout_family_equal_to_the_training_family() -> None:
 
 def test_plan_records_mixed_families_with_their_own_changes_to_the_world() -> None:
     jobs = plan(compose(["acquire.bags=3", "acquire.bags_per_world=2", "acquire.heldout.bags=1",
-                         "+acquire.mixed.sparse={bags:3,obstacle_count:[4,6]}"]))
+                         "acquire.patrol.loops=0", "+acquire.mixed.sparse={bags:3,obstacle_count:[4,6]}"]))
     assert [(j.family, j.recordings) for j in jobs] == [
         ("dense", 2), ("dense", 1), ("sparse", 2), ("sparse", 1), ("unknown", 1)]
     sparse = [j for j in jobs if j.family == "sparse"]
@@ -65,9 +66,10 @@ def test_manifest_lists_every_bag_with_its_family(one_worker_run: tuple[Path, di
     manifest = json.loads((root / "bags" / "manifest.json").read_text())
     names = {entry["name"] for entry in manifest["bags"]}
     assert names == set(_bag_hashes(root / "bags"))
-    assert [entry["family"] for entry in manifest["bags"]] == ["dense", "dense", "unknown"]
+    assert [(entry["family"], entry["kind"] == "patrol") for entry in manifest["bags"]] == [
+        ("dense", False), ("dense", False), ("unknown", False), ("sparse", True)]  # tiny: one patrol loop
     assert all(entry["frames"] > 0 and entry["collisions"] == 0 for entry in manifest["bags"])
-    assert metrics["bags"] == 3 and metrics["collisions"] == 0
+    assert metrics["bags"] == 4 and metrics["collisions"] == 0 and metrics["patrol_loops_closed"] == 1.0
     for entry in manifest["bags"]:
         assert bagio.read_metadata(root / "bags" / entry["name"])["family"] == entry["family"]
 
@@ -84,11 +86,12 @@ def test_more_bags_reuse_the_recorded_ones_and_new_parameters_record_anew(tmp_pa
     first = _bag_hashes(bags)
     stamps = {name: (bags / name).stat().st_mtime_ns for name in first}
     grown = acquire(compose([*SMALL, "acquire.workers=1", "acquire.bags=3"]), bags, tmp_path / "report")
-    assert grown["bags_reused"] == 3 and grown["bags_recorded"] == 1
+    assert grown["bags_reused"] == 4 and grown["bags_recorded"] == 1
     assert {name: (bags / name).stat().st_mtime_ns for name in first} == stamps
     changed = acquire(compose([*SMALL, "acquire.workers=1", "acquire.safe_d=0.6"]), bags, tmp_path / "report")
-    assert changed["bags_reused"] == 0
-    assert set(_bag_hashes(bags)).isdisjoint(first)  # old-parameter bags are gone
+    # The state machine's bags record anew; the patrol loop does not depend on it and is kept.
+    assert changed["bags_reused"] == 1
+    assert set(_bag_hashes(bags)) & set(first) == {name for name in first if "patrol" in name}
 
 
 def test_leftover_partial_bags_are_cleaned(tmp_path: Path) -> None:
@@ -96,6 +99,7 @@ def test_leftover_partial_bags_are_cleaned(tmp_path: Path) -> None:
     leftover = bags / f".dense-w000-r00-x{bagio.PARTIAL_SUFFIX}"
     leftover.mkdir(parents=True)
     (leftover / "half.mcap").write_bytes(b"\x89MCAP0\r\n")
-    acquire(compose([*SMALL, "acquire.workers=1", "acquire.bags=1", "acquire.heldout.bags=0"]),
+    acquire(compose([*SMALL, "acquire.workers=1", "acquire.bags=1", "acquire.heldout.bags=0",
+                     "acquire.patrol.loops=0"]),
             bags, tmp_path / "report")
     assert not leftover.exists()

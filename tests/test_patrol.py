@@ -3,6 +3,7 @@ other, every frame at the robot's own position; the plan keeps patrol loops apar
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +12,16 @@ import pytest
 from pipeline import drive
 from pipeline.bagio import read_bag
 from pipeline.config import compose
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, SimulationError
 from pipeline.extract import ExtractSettings, label_bag
 from pipeline.labels import obstacle_table
 from pipeline.patrol import plan_patrols, record_patrol_job
+from sim.controllers import Blind, Motion
+from sim.patrol import Disturbance, Disturbed
+from sim.types import Pose2D
+
+MOTION = Motion(speed=0.4, gain=1.5, heading_gate=math.radians(25), max_linear=0.5, max_angular=1.0,
+                goal_tolerance=0.3)
 
 
 def test_plan_draws_loops_per_family_on_seeds_the_drive_stage_never_uses() -> None:
@@ -32,6 +39,7 @@ def test_bag_names_follow_what_shapes_a_patrol_and_only_that() -> None:
     assert plan_patrols(compose(["acquire.patrol.loops=3"]))[0].params_hash == base
     assert plan_patrols(compose(["controller=v2"]))[0].params_hash == base  # the evaluated controller
     assert plan_patrols(compose(["acquire.patrol.driver.speed=0.3"]))[0].params_hash != base
+    assert plan_patrols(compose(["acquire.patrol.disturbance.rate=0.5"]))[0].params_hash != base
     assert plan_patrols(compose(["extract.threshold=0.8"]))[0].params_hash != base  # the driver's grid
     assert plan_patrols(compose(["drive.loop.side=3.0"]))[0].params_hash != base
 
@@ -41,6 +49,14 @@ def test_plan_refuses_to_patrol_the_heldout_family() -> None:
         plan_patrols(compose(["acquire.patrol.families=[sparse,unknown]"]))
     with pytest.raises(ConfigError, match=r"acquire\.patrol\.families: 'forest'"):
         plan_patrols(compose(["acquire.patrol.families=[forest]"]))
+
+
+def test_a_loop_that_cannot_be_drawn_is_a_simulation_error_naming_the_patrol(tmp_path: Path) -> None:
+    cfg = compose(["drive.loop.waypoint_clearance=5.0", "acquire.patrol.loops=1",
+                   "acquire.patrol.families=[sparse]"])
+    with pytest.raises(SimulationError, match=r"patrol sparse-patrol000-\w+: .*no loop"):
+        record_patrol_job(plan_patrols(cfg)[0], tmp_path)
+    assert not list(tmp_path.iterdir())
 
 
 def test_a_patrol_bag_labels_every_frame_at_its_own_position(tmp_path: Path) -> None:
@@ -61,3 +77,23 @@ def test_a_patrol_bag_labels_every_frame_at_its_own_position(tmp_path: Path) -> 
     # Straight stretches label the rows ahead; turns in place leave the far rows unknown.
     known = run.mask[:, :, 0].mean(axis=0)
     assert known[1] > 0.2 and known[-1] < known[1]
+
+
+def test_disturbance_holds_each_offset_within_the_turn_rate_and_repeats_from_its_seed() -> None:
+    # Blind drives straight at a goal dead ahead: every angular velocity is the disturbance alone.
+    def driver(rate: float = 0.8, hold: int = 3) -> Disturbed:
+        return Disturbed(Blind(MOTION), Disturbance(rate, hold), 1.0, np.random.default_rng(4))
+
+    pose, goal = Pose2D(0.0, 0.0, 0.0), (5.0, 0.0)
+    pushed = driver()
+    first = [pushed.act(None, pose, goal).angular for _ in range(9)]
+    assert first[0] == first[1] == first[2] and first[3] == first[4] == first[5]
+    assert len(set(first)) == 3 and all(0 < abs(w) <= 0.8 for w in first)
+    assert pushed.act(None, pose, goal).linear == MOTION.speed  # only the heading is pushed
+    strong = driver(rate=5.0, hold=1)
+    assert all(abs(strong.act(None, pose, goal).angular) <= 1.0 for _ in range(20))
+    replay = driver()
+    assert [replay.act(None, pose, goal).angular for _ in range(9)] == first
+    held = replay.act(None, pose, goal).angular  # a new offset, to be held for two more steps
+    replay.reset()  # a new episode draws a new offset at once instead of finishing the old hold
+    assert replay.act(None, pose, goal).angular != held
