@@ -16,8 +16,9 @@ def test_conf_groups_build_from_omegaconf() -> None:
     assert (robot.camera.width, robot.camera.height) == (80, 64)
     assert robot.camera.vfov_deg == pytest.approx(47.83, abs=0.01)
     assert (robot.laser.beams, robot.laser.fov_deg, robot.odometry.rate_hz) == (666, 220.0, 20.0)
-    # bags, workers, heldout: stage keys, ignored
-    acquire = AcquisitionParams.from_dict(OmegaConf.load(CONF / "acquire" / "default.yaml"))
+    # bags, workers, heldout, patrol: stage keys, ignored; `defaults` is Hydra's, not the group's
+    group = OmegaConf.load(CONF / "acquire" / "default.yaml")
+    acquire = AcquisitionParams.from_dict({k: v for k, v in group.items() if k != "defaults"})
     assert acquire.turn_deg == (60.0, 150.0) and acquire.recording_distance == 3.0
     world = WorldSpec.from_dict(OmegaConf.load(CONF / "world" / "dense.yaml"), seed=9)
     assert (world.family, world.seed, world.obstacle_count) == ("dense", 9, (12, 18))

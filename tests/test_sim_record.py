@@ -18,7 +18,9 @@ from sim.types import Recording
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 ROBOT = RobotParams.from_dict(yaml.safe_load((CONF / "robot" / "tiago.yaml").read_text()))
-PARAMS = AcquisitionParams.from_dict(yaml.safe_load((CONF / "acquire" / "default.yaml").read_text()))
+ACQUIRE = yaml.safe_load((CONF / "acquire" / "default.yaml").read_text())
+ACQUIRE.pop("defaults")  # Hydra's composition list (the patrols' driver), no acquisition parameter
+PARAMS = AcquisitionParams.from_dict(ACQUIRE)
 
 
 def spec(family: str, seed: int) -> WorldSpec:
