@@ -114,8 +114,8 @@ def record_patrol_job(job: PatrolJob, out_dir: Path,
                     int(patrol["max_collisions"]), float(driver["goal_tolerance"]))
     controller = geometry.controller(driver, robot)
     shove = patrol["disturbance"]
-    hold_steps = max(1, round(float(shove["hold_s"]) * float(patrol["control_hz"])))
     if float(shove["rate"]) > 0:
+        hold_steps = max(1, round(float(shove["hold_s"]) * float(patrol["control_hz"])))
         controller = Disturbed(controller, Disturbance(float(shove["rate"]), hold_steps), robot.max_angular,
                                np.random.default_rng(job.world_seed))
     with Simulator(scenario.world(base), robot, scenario.seed, start=scenario.start,
