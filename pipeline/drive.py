@@ -80,6 +80,7 @@ class Context:
     pair_every: int
     prototype: dict[str, Any]
     seed: int
+    mirror_average: bool  # each frame's prediction averaged with its mirror's (ExportedModel.predict)
 
 
 _context: Context | None = None
@@ -95,13 +96,13 @@ def _init_worker(context: Context) -> None:
     _context, _model = context, load_export(context.model_path)
     height, width = _model.image_size
     for _ in range(WARMUP_CALLS):  # TorchScript optimizes on the first calls: keep that out of the latency
-        _model.predict(np.zeros((height, width, 3), np.uint8))
+        _model.predict(np.zeros((height, width, 3), np.uint8), context.mirror_average)
 
 
 def predict(rgb: np.ndarray) -> np.ndarray:
     """(P, R) probabilities of one camera frame."""
     height, width = _model.image_size
-    return _model.predict(resize_to_model(rgb, width, height))
+    return _model.predict(resize_to_model(rgb, width, height), _context.mirror_average)
 
 
 def grid_geometry(context: Context) -> GridGeometry:
@@ -210,6 +211,7 @@ def make_context(cfg: DictConfig, model_path: Path) -> Context:
         pair_every=int(drive.pair_every),
         prototype=OmegaConf.to_container(drive.prototype, resolve=True),
         seed=int(cfg.seed),
+        mirror_average=bool(drive.mirror_average),
     )
 
 

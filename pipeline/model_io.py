@@ -85,16 +85,25 @@ class ExportedModel(LabelGrid):
     distances: np.ndarray
     range_edges: np.ndarray
 
-    def predict(self, images: np.ndarray) -> np.ndarray:
+    def predict(self, images: np.ndarray, mirror_average: bool = False) -> np.ndarray:
         """uint8 RGB frames (N, H, W, 3) or one frame (H, W, 3), already at `image_size`, to
-        probabilities float32 (N, P, R) (or (P, R) for one frame)."""
+        probabilities float32 (N, P, R) (or (P, R) for one frame).
+
+        `mirror_average` also predicts the left-right mirrored frames, in the same forward pass, and
+        averages them with their range axis reversed back: the model was trained on mirrored frames,
+        so both views are as valid, and their mean errs less (the near rows most)."""
         single = images.ndim == 3
         batch = images[None] if single else images
         if batch.dtype != np.uint8 or batch.shape[1:] != (*self.image_size, 3):
             raise ValueError(f"expected uint8 frames of shape (N, {self.image_size[0]}, "
                              f"{self.image_size[1]}, 3), got {batch.dtype} {batch.shape}")
+        if mirror_average:
+            batch = np.concatenate([batch, batch[:, :, ::-1]])
         with torch.inference_mode():
             probs = self.module(torch.from_numpy(np.ascontiguousarray(batch))).numpy()
+        if mirror_average:
+            half = len(probs) // 2
+            probs = (probs[:half] + probs[half:, :, ::-1]) / 2
         return probs[0] if single else probs
 
 

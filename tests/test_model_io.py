@@ -48,6 +48,20 @@ def test_model_file_and_export_give_the_same_probabilities(tmp_path: Path) -> No
     np.testing.assert_allclose(export.predict(frames()[0]), from_export[0], atol=1e-6)
 
 
+def test_mirror_average_is_the_mean_of_a_frame_and_its_mirror(tmp_path: Path) -> None:
+    export_torchscript(tmp_path / "model.ts", trained_model())
+    export = load_export(tmp_path / "model.ts")
+    images = frames()
+    plain, mirrored = export.predict(images), export.predict(np.ascontiguousarray(images[:, :, ::-1]))
+    averaged = export.predict(images, mirror_average=True)
+    np.testing.assert_allclose(averaged, (plain + mirrored[:, :, ::-1]) / 2, atol=1e-6)
+    assert not np.allclose(averaged, plain, atol=1e-4)  # the mirror changed something
+    # A mirrored frame gets the mirrored average: the option is symmetric by construction.
+    np.testing.assert_allclose(export.predict(np.ascontiguousarray(images[:, :, ::-1]), mirror_average=True),
+                               averaged[:, :, ::-1], atol=1e-6)
+    np.testing.assert_allclose(export.predict(images[0], mirror_average=True), averaged[0], atol=1e-6)
+
+
 def test_metadata_round_trips(tmp_path: Path) -> None:
     model = trained_model()
     save_model(tmp_path / "model.pt", model)

@@ -8,6 +8,7 @@ reports_dir: reports/drive
 control_hz: 5.0           # control steps per simulated second (one camera frame each)
 timeout_s: 150.0          # simulated seconds for one lap
 max_collisions: 1         # an episode ends at its first collision: success means none
+mirror_average: true      # camera: each frame's prediction averaged with its mirror's (measured: near rows err less)
 pair_every: 5             # camera steps between (prediction, laser grid) pairs for the unknown test
 loop:                     # thesis Fig. 15: four waypoints, obstacles on the path
   side: 3.5               # m, side of the square loop
