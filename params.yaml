@@ -22,7 +22,7 @@ robot:
     height: 64
     hfov_deg: 58.0
     height_m: 1.0
-    pitch_deg: 20.0
+    pitch_deg: 35.0
     near: 0.05
     far: 12.0
     noise_std: 0.0
@@ -71,7 +71,7 @@ acquire:
         bounds:
         - -2.0
         - 3.0
-        clearance: 0.55
+        clearance: 0.35
         horizon: 1.5
       name: v3
       turn_step_deg: 10.0
@@ -107,7 +107,7 @@ acquire:
       rate: 0.0
       hold_s: 1.0
   bags: 400
-  bags_per_world: 12
+  bags_per_world: 2
   workers: 0
   mixed: {}
   heldout:
@@ -227,7 +227,7 @@ drive:
   - sparse
   - dense
   - unknown
-  seeds: 20
+  seeds: 40
   workers: 0
   model: data/model/model.ts
   bags: data/bags
@@ -235,6 +235,7 @@ drive:
   control_hz: 5.0
   timeout_s: 150.0
   max_collisions: 1
+  mirror_average: false
   pair_every: 5
   loop:
     side: 3.5

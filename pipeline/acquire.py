@@ -29,7 +29,7 @@ from pipeline.monitor import StageMonitor, write_json
 from pipeline.patrol import PatrolJob, plan_patrols, record_patrol_job
 from pipeline.progress import bar
 from pipeline.recording import save_recording, sensor_costs
-from sim.params import FAMILIES, AcquisitionParams, RobotParams, WorldSpec
+from sim.params import ACQUISITION_BEHAVIOUR, FAMILIES, AcquisitionParams, RobotParams, WorldSpec
 
 BAGS_DIR = Path("data/bags")
 REPORT_DIR = Path("reports/acquire")
@@ -44,6 +44,7 @@ class WorldJob:
     world_index: int
     world_seed: int
     recordings: int
+    recorded_before: int  # the family's recordings in the worlds before: where its empty runs fall
     world: dict[str, Any]
     robot: dict[str, Any]
     acquisition: dict[str, Any]
@@ -97,12 +98,13 @@ def plan(cfg: DictConfig) -> list[WorldJob | PatrolJob]:
         # What shapes a recording: the world, the robot, the state machine; never bags or workers.
         recording_params = {"seed": int(cfg.seed), "world": family_cfg, "robot": robot,
                             "acquire": asdict(AcquisitionParams.from_dict(acquisition)),
-                            "per_world": per_world}
+                            "per_world": per_world, "behaviour": ACQUISITION_BEHAVIOUR}
         digest = params_hash(OmegaConf.create(recording_params), list(recording_params))[:8]
         for index in range(math.ceil(bags / per_world)):
             jobs.append(WorldJob(
                 family=family, world_index=index, world_seed=world_seed(int(cfg.seed), family, index),
-                recordings=min(per_world, bags - index * per_world), world=family_cfg, robot=robot,
+                recordings=min(per_world, bags - index * per_world), recorded_before=index * per_world,
+                world=family_cfg, robot=robot,
                 acquisition=acquisition, topics=dict(robot["topics"]), frames=dict(robot["frames"]),
                 params_hash=digest,
             ))
@@ -125,7 +127,7 @@ def record_world(job: WorldJob, out_dir: Path,
     rng = np.random.default_rng(job.world_seed)
     entries = []
     with Simulator(spec, robot, seed=job.world_seed) as sim:
-        for index, recording in enumerate(record(sim, params, job.recordings, rng)):
+        for index, recording in enumerate(record(sim, params, job.recordings, rng, job.recorded_before)):
             length = math.dist((recording.start.x, recording.start.y), (recording.goal.x, recording.goal.y))
             entries.append(save_recording(job, index, recording, length, out_dir, progress))
         costs = sensor_costs(sim)

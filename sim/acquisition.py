@@ -356,8 +356,13 @@ class _Buffer:
 
 
 def record(sim: Simulator, params: AcquisitionParams, n_recordings: int,
-           rng: np.random.Generator) -> Iterator[Recording]:
+           rng: np.random.Generator, recorded_before: int = 0) -> Iterator[Recording]:
     """Run the state machine in `sim` and yield each finished recording, `n_recordings` in all.
+
+    `recorded_before` counts the recordings of the worlds before this one, so that every
+    `empty_every`-th recording of the whole run is followed by an empty run (state 6), however few
+    recordings each world gets: counting per world, worlds of fewer than `empty_every` never had one.
+    An empty run due after a world's last recording opens the next world.
 
     Control ticks at the odometry rate; scans at the laser rate when the state needs one, camera
     frames at the camera rate and only while recording (state 4).
@@ -366,7 +371,9 @@ def record(sim: Simulator, params: AcquisitionParams, n_recordings: int,
     dt = 1.0 / robot.odometry.rate_hz
     camera_every = max(1, round(robot.odometry.rate_hz / robot.camera.rate_hz))
     scan_every = max(1, round(robot.odometry.rate_hz / robot.laser.rate_hz))
-    machine = AcquisitionMachine(params, robot, dt, rng)
+    empty_due = params.empty_every > 0 and recorded_before > 0 and recorded_before % params.empty_every == 0
+    machine = AcquisitionMachine(params, robot, dt, rng, State.FIND_EMPTY if empty_due else State.FIND_GOAL,
+                                 recordings=recorded_before, empty_pending=empty_due)
     angles: np.ndarray | None = None
     buffer: _Buffer | None = None
     blocked, tick, done, last_done = False, 0, 0, sim.time

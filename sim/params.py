@@ -29,7 +29,7 @@ class CameraParams:
     height: int = 64
     hfov_deg: float = 58.0
     height_m: float = 1.0
-    pitch_deg: float = 20.0
+    pitch_deg: float = 35.0
     near: float = 0.05
     far: float = 12.0
     noise_std: float = 0.0
@@ -125,6 +125,11 @@ class WorldSpec:
         spec = build_dataclass(cls, cfg, randomize=randomize, seed=int(seed))
         lo, hi = spec.obstacle_count
         return cls(**{**spec.__dict__, "obstacle_count": (int(lo), int(hi))})
+
+
+# Bump when a change to sim.acquisition alters what `record` makes of the same parameters: bags
+# are reused by a hash of the parameters and this. 3: empty runs counted over the run, not per world.
+ACQUISITION_BEHAVIOUR = 3
 
 
 @dataclass(frozen=True)

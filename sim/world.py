@@ -326,7 +326,7 @@ def random_obstacle(family: str, rng: np.random.Generator, spec: WorldSpec,
               "unknown": ("prism", "plus", "ell", "tiered")}[family]
     shape = str(shapes[int(rng.integers(len(shapes)))])
     yaw = float(rng.uniform(-math.pi, math.pi))
-    height = float(rng.uniform(0.6, 1.4))  # >= 0.6 m: still in view at safe_d (camera sees 0.57 m up there)
+    height = float(rng.uniform(0.6, 1.4))  # >= 0.6 m: in view at safe_d (camera sees 0.25-0.91 m up)
     size: tuple[float, ...]
     if shape == "box":
         size = (float(rng.uniform(0.3, 1.0)), float(rng.uniform(0.3, 1.0)))

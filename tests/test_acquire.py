@@ -30,8 +30,8 @@ def one_worker_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict
 def test_plan_splits_bags_into_seeded_worlds() -> None:
     jobs = plan(compose(["acquire.bags=25", "acquire.bags_per_world=10", "acquire.heldout.bags=3",
                          "acquire.patrol.loops=0"]))
-    assert [(j.family, j.recordings) for j in jobs] == [
-        ("dense", 10), ("dense", 10), ("dense", 5), ("unknown", 3)]
+    assert [(j.family, j.recordings, j.recorded_before) for j in jobs] == [
+        ("dense", 10, 0), ("dense", 10, 10), ("dense", 5, 20), ("unknown", 3, 0)]
     assert len({j.world_seed for j in jobs}) == len(jobs)
     assert jobs[0].world_seed == world_seed(7, "dense", 0)
 

@@ -89,6 +89,18 @@ def test_empty_run_has_nothing_within_d_plus_safe_d() -> None:
     assert corridor_length(x, y, ROBOT.diameter + PARAMS.margin) > PARAMS.recording_distance + PARAMS.safe_d
 
 
+def test_empty_runs_follow_the_run_wide_count_of_recordings() -> None:
+    """Worlds of 2 recordings, empty_every 3: the run's third recording is followed by an empty run,
+    in the same world (2 before) or opening the next (3 before). Counted per world, none would be."""
+    params = replace(PARAMS, empty_every=3)
+    kinds = {}
+    for before in (0, 2, 3):
+        with Simulator(spec("sparse", 12), ROBOT, 12) as sim:
+            recordings = record(sim, params, 2, np.random.default_rng(12), recorded_before=before)
+            kinds[before] = [r.kind for r in recordings]
+    assert kinds == {0: ["obstacle", "obstacle"], 2: ["obstacle", "empty"], 3: ["empty", "obstacle"]}
+
+
 def flatten(recordings: list[Recording]) -> list[np.ndarray]:
     arrays = []
     for rec in recordings:

@@ -68,9 +68,9 @@ def bottom_centre_is_red(distance: float) -> bool:
     return r > 2 * g and r > 2 * b
 
 
-def test_camera_sees_the_floor_from_about_one_metre() -> None:
+def test_camera_sees_the_floor_from_about_sixty_centimetres() -> None:
     near = ROBOT.camera.height_m / math.tan(math.radians(ROBOT.camera.pitch_deg + ROBOT.camera.vfov_deg / 2))
-    assert near == pytest.approx(1.04, abs=0.02)
+    assert near == pytest.approx(0.60, abs=0.02)
     assert bottom_centre_is_red(near - 0.15)  # a wall closer than that fills the bottom row
     assert not bottom_centre_is_red(near + 0.15)  # beyond it the bottom row is floor
 

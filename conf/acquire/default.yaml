@@ -4,7 +4,7 @@ defaults:
   - _self_
 
 bags: 400                 # recordings of the training family (world group)
-bags_per_world: 12        # recordings per generated world, simulated in one go
+bags_per_world: 2         # recordings per generated world: 2 gives 230 worlds of obstacle looks (12 gave 39)
 workers: 0                # simulator processes; 0 = one per core
 mixed: {}                 # more known families for the training pool, e.g. {sparse: {bags: 150,
                           # obstacle_count: [4, 6]}}: the training world's settings with these changed
@@ -30,6 +30,9 @@ patrol:                   # waypoint loops like drive's (other seeds), driven on
   control_hz: ${drive.control_hz}
   timeout_s: ${drive.timeout_s}
   max_collisions: ${drive.max_collisions}
+  driver:
+    memory:
+      clearance: 0.35     # m, drive's 0.55 less: loops pass obstacles closer, for near views at the side
   disturbance:            # DART: random yaw-rate offsets push the driver off its path; it recovers
     rate: 0.0             # rad/s, the largest offset (0: the driver alone)
     hold_s: 1.0           # s each offset is held

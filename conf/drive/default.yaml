@@ -1,6 +1,6 @@
 # Closed-loop avoidance (thesis 4.5) on waypoint loops, and the simulation prototype tests (4.4.3).
 families: [sparse, dense, unknown]
-seeds: 20                 # loops per family, each driven by camera, oracle and blind
+seeds: 40                 # loops per family, each driven by camera, oracle and blind (20: one loop is 5 points)
 workers: 0                # episode processes; 0 = one per core (results do not depend on it)
 model: data/model/model.ts   # the TorchScript export of the train stage
 bags: data/bags              # recorded bags, for bag_predictions.mp4
@@ -8,7 +8,7 @@ reports_dir: reports/drive
 control_hz: 5.0           # control steps per simulated second (one camera frame each)
 timeout_s: 150.0          # simulated seconds for one lap
 max_collisions: 1         # an episode ends at its first collision: success means none
-mirror_average: true      # camera: each frame's prediction averaged with its mirror's (measured: near rows err less)
+mirror_average: false     # camera: each frame's prediction averaged with its mirror's (measured: no gain, README)
 pair_every: 5             # camera steps between (prediction, laser grid) pairs for the unknown test
 loop:                     # thesis Fig. 15: four waypoints, obstacles on the path
   side: 3.5               # m, side of the square loop

@@ -8,10 +8,12 @@ camera:
   height: 64
   hfov_deg: 58.0
   height_m: 1.0
-  # 80x64 with hfov 58 deg gives vfov 47.8 deg. 1 m up and pitched 20 deg down, the bottom row
-  # meets the floor at height / tan(pitch + vfov/2) = 1.04 m; the top row looks 3.9 deg above
-  # the horizon, so the floor from ~1 m to the far walls (beyond 4 m) is in view.
-  pitch_deg: 20.0
+  # 80x64 with hfov 58 deg gives vfov 47.8 deg. 1 m up and pitched 35 deg down (TIAGo's head
+  # tilts), the bottom row meets the floor at height / tan(pitch + vfov/2) = 0.60 m and the top
+  # row at 5.1 m, beyond the labels' reach (D + threshold = 4 m). At 20 deg the floor began at
+  # 1.04 m, so an obstacle within the row-0 threshold (1 m) never showed where it stands; 35 deg
+  # raised the drives' row-0 AUC from 0.88 to 0.96 (sparse, README "Driving").
+  pitch_deg: 35.0
   near: 0.05
   far: 12.0
   noise_std: 0.0        # per-pixel Gaussian noise, in 0..255 units
