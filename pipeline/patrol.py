@@ -116,7 +116,7 @@ def record_patrol_job(job: PatrolJob, out_dir: Path,
     shove = patrol["disturbance"]
     if float(shove["rate"]) > 0:
         hold_steps = max(1, round(float(shove["hold_s"]) * float(patrol["control_hz"])))
-        controller = Disturbed(controller, Disturbance(float(shove["rate"]), hold_steps), robot.max_angular,
+        controller = Disturbed(controller, Disturbance(float(shove["rate"]), hold_steps),
                                np.random.default_rng(job.world_seed))
     with Simulator(scenario.world(base), robot, scenario.seed, start=scenario.start,
                    extra_obstacles=scenario.obstacles) as sim:

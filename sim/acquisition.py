@@ -139,6 +139,13 @@ class AcquisitionMachine:
         if front_gap <= self.params.stop_distance:
             raise ValueError(f"safe_d {self.params.safe_d} leaves {front_gap:.2f} m before the robot's front "
                              f"at P_g; it must exceed stop_distance {self.params.stop_distance}")
+        if self._empty_due():  # resumed after earlier worlds whose last recording was an n-th one
+            self.empty_pending, self.state = True, State.FIND_EMPTY
+
+    def _empty_due(self) -> bool:
+        """Thesis 4.1.5: an empty run follows every `empty_every`-th recording of the run."""
+        every = self.params.empty_every
+        return every > 0 and self.recordings > 0 and self.recordings % every == 0
 
     @property
     def passage_width(self) -> float:
@@ -294,7 +301,7 @@ class AcquisitionMachine:
             self.recordings += 1
             if run.kind == "empty":
                 self.empty_pending = False
-            elif p.empty_every > 0 and self.recordings % p.empty_every == 0:
+            elif self._empty_due():
                 self.empty_pending = True
             self._enter(State.TURN_AWAY, obs)
             return Command(0.0, 0.0, recording=True, finished=run.kind)
@@ -371,9 +378,7 @@ def record(sim: Simulator, params: AcquisitionParams, n_recordings: int,
     dt = 1.0 / robot.odometry.rate_hz
     camera_every = max(1, round(robot.odometry.rate_hz / robot.camera.rate_hz))
     scan_every = max(1, round(robot.odometry.rate_hz / robot.laser.rate_hz))
-    empty_due = params.empty_every > 0 and recorded_before > 0 and recorded_before % params.empty_every == 0
-    machine = AcquisitionMachine(params, robot, dt, rng, State.FIND_EMPTY if empty_due else State.FIND_GOAL,
-                                 recordings=recorded_before, empty_pending=empty_due)
+    machine = AcquisitionMachine(params, robot, dt, rng, recordings=recorded_before)
     angles: np.ndarray | None = None
     buffer: _Buffer | None = None
     blocked, tick, done, last_done = False, 0, 0, sim.time

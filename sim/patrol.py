@@ -33,13 +33,11 @@ class Disturbance:
 
 
 class Disturbed(Controller):
-    """`controller` with a `Disturbance` added to its angular velocity, limited to `max_angular`."""
+    """`controller` with a `Disturbance` added to its angular velocity, within its motion's limit."""
 
-    def __init__(self, controller: Controller, disturbance: Disturbance, max_angular: float,
-                 rng: np.random.Generator) -> None:
+    def __init__(self, controller: Controller, disturbance: Disturbance, rng: np.random.Generator) -> None:
         super().__init__(controller.motion)
-        self.controller, self.disturbance = controller, disturbance
-        self.max_angular, self.rng = max_angular, rng
+        self.controller, self.disturbance, self.rng = controller, disturbance, rng
         self._steps, self._offset = 0, 0.0
 
     def reset(self) -> None:
@@ -51,7 +49,8 @@ class Disturbed(Controller):
         if self._steps % self.disturbance.hold_steps == 0:
             self._offset = float(self.rng.uniform(-self.disturbance.rate, self.disturbance.rate))
         self._steps += 1
-        angular = max(-self.max_angular, min(self.max_angular, command.angular + self._offset))
+        limit = self.motion.max_angular
+        angular = max(-limit, min(limit, command.angular + self._offset))
         return Command(command.linear, angular)
 
 

@@ -82,7 +82,7 @@ def test_a_patrol_bag_labels_every_frame_at_its_own_position(tmp_path: Path) -> 
 def test_disturbance_holds_each_offset_within_the_turn_rate_and_repeats_from_its_seed() -> None:
     # Blind drives straight at a goal dead ahead: every angular velocity is the disturbance alone.
     def driver(rate: float = 0.8, hold: int = 3) -> Disturbed:
-        return Disturbed(Blind(MOTION), Disturbance(rate, hold), 1.0, np.random.default_rng(4))
+        return Disturbed(Blind(MOTION), Disturbance(rate, hold), np.random.default_rng(4))
 
     pose, goal = Pose2D(0.0, 0.0, 0.0), (5.0, 0.0)
     pushed = driver()
