@@ -160,9 +160,10 @@ train:
   model_dir: data/model
   reports_dir: reports/train
   loss: bce
-  lr: 0.0002
+  lr: 0.001
+  lr_schedule: cosine
   batch_size: 64
-  epochs: 20
+  epochs: 40
   steps_per_epoch: 300
   eval_batch_size: 512
   device: auto

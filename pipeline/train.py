@@ -23,7 +23,7 @@ from pipeline.model_io import EXPORT_FILE, MODEL_FILE, TrainedModel, export_torc
 from pipeline.models import build_model
 from pipeline.monitor import StageMonitor, write_json
 from pipeline.progress import bar
-from pipeline.training import SELECTIONS, EpochRecord, FitResult, FitSettings, fit
+from pipeline.training import SCHEDULES, SELECTIONS, EpochRecord, FitResult, FitSettings, fit
 
 
 def resolve_device(name: str) -> torch.device:
@@ -43,11 +43,14 @@ def fit_settings(tcfg: DictConfig) -> FitSettings:
         raise ConfigError(f"train.loss={tcfg.loss!r}; expected one of {LOSSES}")
     if tcfg.select_on not in SELECTIONS:
         raise ConfigError(f"train.select_on={tcfg.select_on!r}; expected one of {SELECTIONS}")
+    if tcfg.lr_schedule not in SCHEDULES:
+        raise ConfigError(f"train.lr_schedule={tcfg.lr_schedule!r}; expected one of {SCHEDULES}")
     for key in ("batch_size", "epochs", "steps_per_epoch", "eval_batch_size"):
         if int(tcfg[key]) < 1:
             raise ConfigError(f"train.{key} must be >= 1, got {tcfg[key]}")
     return FitSettings(
-        loss=str(tcfg.loss), lr=float(tcfg.lr), batch_size=int(tcfg.batch_size), epochs=int(tcfg.epochs),
+        loss=str(tcfg.loss), lr=float(tcfg.lr), lr_schedule=str(tcfg.lr_schedule),
+        batch_size=int(tcfg.batch_size), epochs=int(tcfg.epochs),
         steps_per_epoch=int(tcfg.steps_per_epoch), select_on=str(tcfg.select_on),
         augmentation=Augmentation.from_dict(OmegaConf.to_container(tcfg.augment)),
         eval_batch_size=int(tcfg.eval_batch_size),

@@ -20,6 +20,7 @@ from pipeline.losses import masked_loss
 from pipeline.models import to_chw_float
 
 SELECTIONS = ("val_loss", "val_auc")
+SCHEDULES = ("constant", "cosine")
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,7 @@ class FitSettings:
 
     loss: str
     lr: float
+    lr_schedule: str           # constant, or cosine: from `lr` down to 0 over all the steps
     batch_size: int
     epochs: int
     steps_per_epoch: int
@@ -65,9 +67,19 @@ class FitResult:
         return self.history[self.best_epoch - 1]
 
 
+def lr_scheduler(optimizer: torch.optim.Optimizer, schedule: str,
+                 total_steps: int) -> torch.optim.lr_scheduler.LRScheduler | None:
+    """Stepped once per batch; None keeps the rate constant. Cosine lets a higher `lr` make fast early
+    progress and still end on small steps, which a constant rate reaches only with many more epochs."""
+    if schedule == "cosine":
+        return torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=max(total_steps, 1))
+    return None
+
+
 def train_steps(net: nn.Module, optimizer: torch.optim.Optimizer, frames: Frames, sampler: BatchSampler,
                 augmenter: Augmenter, loss_kind: str, steps: int,
-                on_step: Callable[[int], None] = lambda n: None) -> float:
+                on_step: Callable[[int], None] = lambda n: None,
+                scheduler: torch.optim.lr_scheduler.LRScheduler | None = None) -> float:
     """`steps` optimizer steps; returns the mean batch loss (synchronized once, not per step)."""
     net.train()
     total = torch.zeros((), device=frames.images.device)
@@ -77,6 +89,8 @@ def train_steps(net: nn.Module, optimizer: torch.optim.Optimizer, frames: Frames
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
+        if scheduler is not None:
+            scheduler.step()
         total += loss.detach()
         on_step(len(labels))
     return float(total) / max(steps, 1)
@@ -107,6 +121,7 @@ def fit(net: nn.Module, frames: Frames, train_idx: Tensor, val_idx: Tensor, sett
     """Train for `epochs` x `steps_per_epoch` batches; keep the epoch best by `select_on` on val
     (a NaN score, e.g. no val cell with both classes, never counts as an improvement)."""
     optimizer = torch.optim.Adam(net.parameters(), lr=settings.lr)
+    scheduler = lr_scheduler(optimizer, settings.lr_schedule, settings.epochs * settings.steps_per_epoch)
     sampler = BatchSampler(train_idx, settings.batch_size, generator)
     augmenter = Augmenter(settings.augmentation, tuple(frames.images.shape[1:]), settings.batch_size,
                           generator)
@@ -117,7 +132,7 @@ def fit(net: nn.Module, frames: Frames, train_idx: Tensor, val_idx: Tensor, sett
     for epoch in range(1, settings.epochs + 1):
         start = time.perf_counter()
         train_loss = train_steps(net, optimizer, frames, sampler, augmenter, settings.loss,
-                                 settings.steps_per_epoch, on_step)
+                                 settings.steps_per_epoch, on_step, scheduler)
         seconds += time.perf_counter() - start
         val_loss, val_auc = validate(net, frames, val_idx, settings, want_auc=by_auc)
         record = EpochRecord(epoch, train_loss, val_loss, val_auc)

@@ -18,7 +18,8 @@ from pipeline.dataset import read_dataset
 from pipeline.errors import ConfigError
 from pipeline.losses import masked_loss
 from pipeline.model_io import EXPORT_FILE, MODEL_FILE, load_export, load_model
-from pipeline.train import run
+from pipeline.train import fit_settings, run
+from pipeline.training import lr_scheduler
 
 
 def tiny_cfg(tmp_path: Path, dataset: Path, **train: object) -> DictConfig:
@@ -127,6 +128,25 @@ def test_tiny_run_learns_and_is_deterministic(tmp_path: Path, dataset_path: Path
     assert json.loads((lr_reports / "metrics.json").read_text())["lr_range_suggested_lr"] > 0
     assert (lr_reports / "lr_range.png").exists()
     assert (lr_reports / "lr_range.csv").read_text().startswith("lr,loss,smoothed_loss")
+
+
+def test_cosine_schedule_falls_from_lr_to_zero_over_all_steps() -> None:
+    weight = torch.nn.Parameter(torch.zeros(1))
+    optimizer = torch.optim.Adam([weight], lr=1e-3)
+    scheduler = lr_scheduler(optimizer, "cosine", total_steps=10)
+    rates = []
+    for _ in range(10):
+        rates.append(optimizer.param_groups[0]["lr"])
+        optimizer.step()
+        scheduler.step()
+    assert rates[0] == pytest.approx(1e-3) and all(np.diff(rates) < 0)
+    assert optimizer.param_groups[0]["lr"] == pytest.approx(0.0, abs=1e-12)
+    assert lr_scheduler(optimizer, "constant", total_steps=10) is None
+
+
+def test_unknown_schedule_is_refused_by_name(tmp_path: Path, dataset_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"train\.lr_schedule='step'"):
+        fit_settings(tiny_cfg(tmp_path, dataset_path, lr_schedule="step").train)
 
 
 def test_selection_on_val_auc(tmp_path: Path, dataset_path: Path) -> None:

@@ -12,6 +12,7 @@ extract:
 train:
   loss: mse
   lr: 0.0002
+  lr_schedule: constant
   batch_size: 64
   epochs: 15
   steps_per_epoch: 1000

@@ -2,9 +2,10 @@ dataset: data/dataset.h5
 model_dir: data/model     # model.pt (weights + metadata) and model.ts (TorchScript export)
 reports_dir: reports/train
 loss: bce                 # bce | mse (the thesis)
-lr: 0.0002
+lr: 0.001                 # the peak: cosine starts here
+lr_schedule: cosine       # constant | cosine (per batch, from lr down to 0 at the last step)
 batch_size: 64
-epochs: 20
+epochs: 40
 steps_per_epoch: 300
 eval_batch_size: 512      # validation forward passes, no gradients
 device: auto              # auto (CUDA when present) | cpu | cuda
