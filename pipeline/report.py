@@ -10,7 +10,6 @@ import os
 import subprocess
 import sys
 from collections.abc import Sequence
-from datetime import UTC, datetime
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
@@ -64,21 +63,24 @@ def build_report(cfg: DictConfig, outputs: RunOutputs) -> Document:
 
 
 def run_identity(cfg: DictConfig) -> list[tuple[str, str]]:
-    """What names this run: experiment, git revision, parameter hash and date."""
+    """What names this run: experiment, git revision (and its commit date), parameter hash. No clock
+    time: the same checkout and parameters give the same report, byte for byte."""
     return [
         # DVC sets DVC_EXP_NAME while `dvc exp run` executes the stages.
         ("experiment", os.environ.get("DVC_EXP_NAME", "workspace")),
         ("git revision", git_revision(config.PROJECT_ROOT)),
+        ("commit date", git_revision(config.PROJECT_ROOT, "%cd")),
         # params_hash selects groups; nesting the whole config under one key also covers the top-level seed.
         ("parameter hash", config.params_hash(OmegaConf.create({"params": cfg}), ["params"])),
-        ("date", datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")),
     ]
 
 
-def git_revision(root: Path) -> str:
+def git_revision(root: Path, field: str = "%H") -> str:
+    """HEAD's hash, or another field of it in `git log --format` terms (its commit date: "%cd")."""
     try:
         result = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10, check=False
+            ["git", "log", "-1", f"--format={field}", "--date=format-local:%Y-%m-%d %H:%M UTC"], cwd=root,
+            env={**os.environ, "TZ": "UTC"}, capture_output=True, text=True, timeout=10, check=False
         )
     except (OSError, subprocess.TimeoutExpired) as exc:
         return f"unknown (git not usable: {exc})"

@@ -151,6 +151,20 @@ def test_git_revision_outside_a_repository_is_unknown(tmp_path: Path) -> None:
     assert report.git_revision(tmp_path).startswith("unknown")
 
 
+def test_revision_and_commit_date_name_the_checkout_not_the_clock(tmp_path: Path) -> None:
+    """The report names its commit and that commit's date (UTC, whatever the local zone), so two
+    reports of one checkout are the same bytes."""
+    def git(*args: str, **env: str) -> str:
+        return subprocess.run(["git", *args], cwd=tmp_path, capture_output=True, text=True, check=True,
+                              env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), **env}).stdout.strip()
+
+    git("init", "-q")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "--allow-empty", "-m", "x",
+        GIT_COMMITTER_DATE="2020-01-02T03:04:05+02:00", GIT_AUTHOR_DATE="2020-01-02T03:04:05+02:00")
+    assert report.git_revision(tmp_path) == git("rev-parse", "HEAD")
+    assert report.git_revision(tmp_path, "%cd") == "2020-01-02 01:04 UTC"
+
+
 def test_experiment_name_comes_from_dvc(cfg: DictConfig, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("DVC_EXP_NAME", "lr-high")
     assert ("experiment", "lr-high") in report.run_identity(cfg)
