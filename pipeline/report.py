@@ -63,30 +63,34 @@ def build_report(cfg: DictConfig, outputs: RunOutputs) -> Document:
 
 
 def run_identity(cfg: DictConfig) -> list[tuple[str, str]]:
-    """What names this run: experiment, git revision (and its commit date), parameter hash. No clock
+    """What names this run: experiment, git revision and its commit date, parameter hash. No clock
     time: the same checkout and parameters give the same report, byte for byte."""
+    revision, commit_date = git_head(config.PROJECT_ROOT)
     return [
         # DVC sets DVC_EXP_NAME while `dvc exp run` executes the stages.
         ("experiment", os.environ.get("DVC_EXP_NAME", "workspace")),
-        ("git revision", git_revision(config.PROJECT_ROOT)),
-        ("commit date", git_revision(config.PROJECT_ROOT, "%cd")),
+        ("git revision", revision),
+        ("commit date", commit_date),
         # params_hash selects groups; nesting the whole config under one key also covers the top-level seed.
         ("parameter hash", config.params_hash(OmegaConf.create({"params": cfg}), ["params"])),
     ]
 
 
-def git_revision(root: Path, field: str = "%H") -> str:
-    """HEAD's hash, or another field of it in `git log --format` terms (its commit date: "%cd")."""
+def git_head(root: Path) -> tuple[str, str]:
+    """HEAD's hash and commit date (UTC), or the reason they are unknown, twice."""
     try:
         result = subprocess.run(
-            ["git", "log", "-1", f"--format={field}", "--date=format-local:%Y-%m-%d %H:%M UTC"], cwd=root,
+            ["git", "log", "-1", "--format=%H%n%cd", "--date=format-local:%Y-%m-%d %H:%M UTC"], cwd=root,
             env={**os.environ, "TZ": "UTC"}, capture_output=True, text=True, timeout=10, check=False
         )
     except (OSError, subprocess.TimeoutExpired) as exc:
-        return f"unknown (git not usable: {exc})"
+        reason = f"unknown (git not usable: {exc})"
+        return reason, reason
     if result.returncode != 0:
-        return "unknown (not a git repository, or no commit yet)"
-    return result.stdout.strip()
+        reason = "unknown (not a git repository, or no commit yet)"
+        return reason, reason
+    revision, commit_date = result.stdout.split("\n")[:2]
+    return revision, commit_date
 
 
 def write_document(document: Document, reports_dir: Path, name: str) -> list[Path]:

@@ -148,7 +148,7 @@ def test_escape_markdown_keeps_parameter_names_and_tables_intact() -> None:
 
 
 def test_git_revision_outside_a_repository_is_unknown(tmp_path: Path) -> None:
-    assert report.git_revision(tmp_path).startswith("unknown")
+    assert all(field.startswith("unknown") for field in report.git_head(tmp_path))
 
 
 def test_revision_and_commit_date_name_the_checkout_not_the_clock(tmp_path: Path) -> None:
@@ -161,8 +161,7 @@ def test_revision_and_commit_date_name_the_checkout_not_the_clock(tmp_path: Path
     git("init", "-q")
     git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "--allow-empty", "-m", "x",
         GIT_COMMITTER_DATE="2020-01-02T03:04:05+02:00", GIT_AUTHOR_DATE="2020-01-02T03:04:05+02:00")
-    assert report.git_revision(tmp_path) == git("rev-parse", "HEAD")
-    assert report.git_revision(tmp_path, "%cd") == "2020-01-02 01:04 UTC"
+    assert report.git_head(tmp_path) == (git("rev-parse", "HEAD"), "2020-01-02 01:04 UTC")
 
 
 def test_experiment_name_comes_from_dvc(cfg: DictConfig, monkeypatch: pytest.MonkeyPatch) -> None:
