@@ -2,9 +2,23 @@
 # error and progress plumbing is left out: it changes no output) and only the parameter groups
 # it reads in params, so a change re-runs exactly the stages it touches.
 stages:
+  # First of all: params.yaml validated as a whole (types from conf/, ranges in config_schema.py),
+  # so that a bad `dvc exp run -S` value fails here, before DVC removes any stage's outputs. Its
+  # output is the same for every valid params.yaml: depending on it re-runs no stage by itself.
+  params:
+    cmd: python -m pipeline.config check
+    deps:
+      - params.yaml
+      - conf
+      - pipeline/config.py
+      - pipeline/config_schema.py
+    outs:
+      - reports/params/valid.json:
+          persist: true   # a refused params.yaml leaves the marker (and so every stage) as it was
   acquire:
     cmd: python -m pipeline.acquire
     deps:
+      - reports/params/valid.json
       - pipeline/acquire.py
       - pipeline/patrol.py
       - pipeline/recording.py
@@ -49,6 +63,7 @@ stages:
   extract:
     cmd: python -m pipeline.extract
     deps:
+      - reports/params/valid.json
       - data/bags
       - pipeline/extract.py
       - pipeline/labels.py
@@ -70,6 +85,7 @@ stages:
   train:
     cmd: python -m pipeline.train
     deps:
+      - reports/params/valid.json
       - data/dataset.h5
       - pipeline/train.py
       - pipeline/training.py
@@ -91,6 +107,7 @@ stages:
   evaluate:
     cmd: python -m pipeline.evaluate
     deps:
+      - reports/params/valid.json
       - data/dataset.h5
       - data/model
       - pipeline/evaluate.py
@@ -107,6 +124,7 @@ stages:
   drive:
     cmd: python -m pipeline.drive
     deps:
+      - reports/params/valid.json
       - data/model
       - data/bags
       - pipeline/drive.py
@@ -130,6 +148,7 @@ stages:
   report:
     cmd: python -m pipeline.report
     deps:
+      - reports/params/valid.json
       - reports/acquire
       - reports/extract
       - reports/train
@@ -157,14 +176,19 @@ metrics:
   - reports/evaluate/metrics.json
   - reports/drive/metrics.json
 
+# Named plots with their files under `y`: DVC resolves them without opening the output directories,
+# whose listings a fresh clone's empty cache lacks (a plot named by its path inside reports/train
+# made a single-stage `dvc exp run` there fail: "failed to load directory ('reports', 'train')").
+# Image plots can only be named by their path, so the figures (preview, AUC heatmap) are left to
+# reports/report.md, which links them all.
 plots:
-  - reports/train/loss.csv:
+  - loss:
       x: epoch
-      y: [train_loss, val_loss]
+      y:
+        reports/train/loss.csv: [train_loss, val_loss]
       title: Training vs validation loss
-  - reports/evaluate/roc.csv:
+  - roc:
       x: fpr
-      y: [tpr_d0_r2, tpr_d4_r0, tpr_d8_r2, tpr_d12_r4]
+      y:
+        reports/evaluate/roc.csv: [tpr_d0_r2, tpr_d4_r0, tpr_d8_r2, tpr_d12_r4]
       title: ROC curves of selected cells
-  - reports/evaluate/auc_heatmap.png
-  - reports/extract/preview.png

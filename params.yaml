@@ -135,6 +135,7 @@ extract:
   ranges: 5
   span_deg: 58.0
   threshold: 1.0
+  min_valid_beam_fraction: 0.5
   tolerance:
     forward: 0.1
     lateral: 0.15
@@ -282,6 +283,7 @@ report:
     bottleneck_share: 0.5
     acquisition_efficiency: 0.7
     unknown_fraction: 0.3
+    invalid_beam_fraction: 0.05
     positive_rate:
     - 0.02
     - 0.5

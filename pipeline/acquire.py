@@ -3,17 +3,23 @@
 Work is planned as worlds of `bags_per_world` recordings each, every world seeded from the run's
 seed, its family and its index, so the set of bags does not depend on how many workers share them.
 `acquire.patrol` adds whole waypoint loops driven on the laser (pipeline/patrol.py), one bag each.
-Bags already recorded with the same recording parameters are reused (thesis 4.4.5 "reuse files").
+Bags already recorded with the same recording parameters are reused (thesis 4.4.5 "reuse files"):
+`manifest.json` is rewritten as each world finishes, so a killed run resumes where it stopped. Finished
+bags the plan does not name (other parameters, or beyond smaller counts) are kept, never deleted, and
+listed apart (`not_in_plan`), reusable when the plan grows back; `bags` lists exactly the plan's.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import multiprocessing as mp
 import os
 import queue
-import shutil
+import signal
+import sys
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -28,12 +34,12 @@ from pipeline.errors import ConfigError, SimulationError
 from pipeline.monitor import StageMonitor, write_json
 from pipeline.patrol import PatrolJob, plan_patrols, record_patrol_job
 from pipeline.progress import bar
-from pipeline.recording import save_recording, sensor_costs
+from pipeline.recording import count, naming_file, save_recording, sensor_costs
 from sim.params import ACQUISITION_BEHAVIOUR, FAMILIES, AcquisitionParams, RobotParams, WorldSpec
 
 BAGS_DIR = Path("data/bags")
 REPORT_DIR = Path("reports/acquire")
-MANIFEST = "manifest.json"
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 @dataclass(frozen=True)
@@ -60,19 +66,22 @@ class WorldJob:
         return [self.bag_name(i) for i in range(self.recordings)]
 
 
+Job = WorldJob | PatrolJob
+JobResult = tuple[list[dict[str, Any]], tuple[float, float]]  # manifest entries, (render, scan) seconds
+
+
 def world_seed(seed: int, family: str, world_index: int) -> int:
     """A world's seed from the run seed, its family and index: independent of the worker count."""
     sequence = np.random.SeedSequence([seed, FAMILIES.index(family), world_index])
     return int(sequence.generate_state(1)[0])
 
 
-def plan(cfg: DictConfig) -> list[WorldJob | PatrolJob]:
+def plan(cfg: DictConfig) -> list[Job]:
     """Every world to simulate: the training family, the `mixed` ones (also for training), the held-out
     family (the test split), then the patrols (training)."""
+    check_counts(cfg)
     acquire = cfg.acquire
     per_world = int(acquire.bags_per_world)
-    if per_world < 1:
-        raise ConfigError(f"acquire.bags_per_world must be >= 1, got {per_world}")
     world = OmegaConf.to_container(cfg.world, resolve=True)
     families = [(world, int(acquire.bags))]
     mixed = OmegaConf.select(cfg, "acquire.mixed", default=None)
@@ -111,6 +120,19 @@ def plan(cfg: DictConfig) -> list[WorldJob | PatrolJob]:
     return [*jobs, *plan_patrols(cfg)]
 
 
+def check_counts(cfg: DictConfig) -> None:
+    """The counts that size the plan of straight runs (`plan_patrols` checks the loops): one ConfigError
+    naming the key before anything on disk is touched, also where the config was not loaded through
+    `pipeline.config.load`'s schema (a direct call, the `+acquire.mixed.<family>` keys)."""
+    count(cfg, "acquire.bags")
+    count(cfg, "acquire.bags_per_world", minimum=1)
+    count(cfg, "acquire.workers")
+    for family in OmegaConf.select(cfg, "acquire.mixed", default=None) or {}:
+        count(cfg, f"acquire.mixed.{family}.bags")
+    if OmegaConf.select(cfg, "acquire.heldout", default=None) is not None:
+        count(cfg, "acquire.heldout.bags")
+
+
 def record_world(job: WorldJob, out_dir: Path,
                  progress: Any = None) -> tuple[list[dict[str, Any]], tuple[float, float]]:
     """Simulate one world and write its missing bags.
@@ -137,10 +159,9 @@ def record_world(job: WorldJob, out_dir: Path,
     return entries, costs
 
 
-def _reusable(job: WorldJob | PatrolJob, out_dir: Path,
-              previous: dict[str, dict[str, Any]]) -> list[dict[str, Any]] | None:
+def _reusable(job: Job, out_dir: Path, known: dict[str, dict[str, Any]]) -> list[dict[str, Any]] | None:
     """The world's manifest entries when every one of its bags is already on disk."""
-    entries = [previous.get(name) for name in job.bag_names]
+    entries = [known.get(name) for name in job.bag_names]
     if all(e is not None and (out_dir / e["name"]).is_dir() for e in entries):
         return entries  # type: ignore[return-value]
     return None
@@ -154,70 +175,116 @@ def _init_worker(progress: Any) -> None:
     _progress_queue = progress
 
 
-def _run_job(args: tuple[WorldJob | PatrolJob, Path]) -> tuple[list[dict[str, Any]], tuple[float, float]]:
-    job, out_dir = args
+def _init_pool_worker(progress: Any) -> None:
+    _init_worker(progress)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: one line, no trace per worker
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        # Killed with the parent (kill -9): an orphan would go on writing bags that no manifest lists.
+        ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+def _run_job(job: Job, out_dir: Path) -> JobResult:
     if isinstance(job, PatrolJob):
         return record_patrol_job(job, out_dir, _progress_queue)
     return record_world(job, out_dir, _progress_queue)
 
 
+def _run_numbered(args: tuple[int, Job, Path]) -> tuple[int, JobResult]:
+    number, job, out_dir = args
+    return number, _run_job(job, out_dir)
+
+
 def acquire(cfg: DictConfig, out_dir: Path = BAGS_DIR, report_dir: Path = REPORT_DIR) -> dict[str, Any]:
-    """Record every planned bag (reusing finished ones), write the manifest and the metrics."""
+    """Record every planned bag (reusing finished ones), write the manifest and the metrics.
+
+    The plan's counts are checked first: a plan that fails them touches nothing on disk.
+    """
+    jobs = plan(cfg)
+    workers = int(cfg.acquire.workers) or os.cpu_count() or 1
     out_dir.mkdir(parents=True, exist_ok=True)
     bagio.clean_partial_bags(out_dir)
-    jobs = plan(cfg)
-    previous = _load_manifest(out_dir)
+    known = _load_manifest(out_dir)
     entries: dict[int, list[dict[str, Any]]] = {}
     for number, job in enumerate(jobs):
-        reused = _reusable(job, out_dir, previous)
+        reused = _reusable(job, out_dir, known)
         if reused is not None:
             entries[number] = reused
-    todo = [number for number in range(len(jobs)) if number not in entries]
     reused_bags = sum(len(e) for e in entries.values())
-    workers = int(cfg.acquire.workers) or os.cpu_count() or 1
+    planned = {name for job in jobs for name in job.bag_names}
+    not_in_plan = sorted(path.name for path in out_dir.iterdir()
+                         if path.is_dir() and not path.name.startswith(".") and path.name not in planned)
+    if not_in_plan:
+        print(f"acquire: {len(not_in_plan)} bags in {out_dir} are not in this plan "
+              "(other parameters or beyond the counts); kept, not used")
+    kept = [known[name] for name in not_in_plan if name in known]  # reusable when the plan grows back
+
+    def write_manifest() -> None:
+        bags = [entry for number in range(len(jobs)) if number in entries for entry in entries[number]]
+        manifest = {"seed": int(cfg.seed), "planned": len(planned), "bags": bags, "not_in_plan": kept}
+        with naming_file(out_dir / bagio.MANIFEST):
+            write_json(out_dir / bagio.MANIFEST, manifest)
+
+    costs: dict[int, tuple[float, float]] = {}
+
+    def finished(number: int, result: JobResult) -> None:
+        entries[number], costs[number] = result
+        write_manifest()  # a run killed from here on reuses this world
+
+    write_manifest()
+    todo = {number: job for number, job in enumerate(jobs) if number not in entries}
     with StageMonitor("acquire") as monitor:
-        results, frames_recorded = _run_jobs([jobs[i] for i in todo], out_dir, workers)
-    for number, (world_entries, _) in zip(todo, results, strict=True):
-        entries[number] = world_entries
+        try:
+            frames_recorded = _run_jobs(todo, out_dir, workers, finished)
+        except BaseException:
+            bagio.clean_partial_bags(out_dir)  # the staging folders of workers stopped mid-bag
+            raise
     bags = [entry for number in range(len(jobs)) for entry in entries[number]]
-    _remove_unplanned(out_dir, {entry["name"] for entry in bags})
-    write_json(out_dir / MANIFEST, {"seed": int(cfg.seed), "bags": bags})
     monitor.record(frames_recorded, "frames")
-    metrics = _metrics(bags, monitor, workers, reused_bags, [costs for _, costs in results])
+    metrics = _metrics(bags, monitor, workers, reused_bags, [costs[number] for number in sorted(costs)])
+    metrics["bags_not_in_plan"] = len(not_in_plan)
     write_json(report_dir / "metrics.json", metrics)
     return metrics
 
 
-def _run_jobs(jobs: list[WorldJob | PatrolJob], out_dir: Path, workers: int
-              ) -> tuple[list[tuple[list[dict[str, Any]], tuple[float, float]]], int]:
-    """Simulate the worlds over `workers` processes, with a bar of bags done, frames/s and ETA.
+def _run_jobs(jobs: dict[int, Job], out_dir: Path, workers: int,
+              finished: Callable[[int, JobResult], None]) -> int:
+    """Simulate the worlds (numbered in plan order) over `workers` processes, with a bar of bags done,
+    frames/s and ETA; `finished(number, result)` as each world is done, in the order they finish.
 
-    Returns each world's result in plan order and the number of frames recorded.
+    Returns the number of frames recorded. A failing world stops the others (the pool is terminated)
+    and its exception is raised here, an OSError as the OSError it was.
     """
-    progress_bar = bar(sum(job.recordings for job in jobs), "acquire", "bag")
+    progress_bar = bar(sum(job.recordings for job in jobs.values()), "acquire", "bag")
     context = mp.get_context("fork")  # the parent holds no PyBullet client, so forking is safe
     progress = context.Queue()
-    args = [(job, out_dir) for job in jobs]
     frames = 0
     try:
         if workers == 1 or len(jobs) <= 1:
             _init_worker(progress)
-            results = []
-            for arg in args:
-                results.append(_run_job(arg))
+            for number, job in jobs.items():
+                finished(number, _run_job(job, out_dir))
                 frames += _drain(progress, progress_bar)
         else:
-            with context.Pool(min(workers, len(jobs)), initializer=_init_worker,
+            with context.Pool(min(workers, len(jobs)), initializer=_init_pool_worker,
                               initargs=(progress,)) as pool:
-                pending = pool.map_async(_run_job, args, chunksize=1)
-                while not pending.ready():
-                    pending.wait(0.5)
+                results = pool.imap_unordered(_run_numbered, [(n, job, out_dir) for n, job in jobs.items()],
+                                              chunksize=1)
+                while True:
+                    try:
+                        number, result = results.next(timeout=0.5)
+                    except mp.TimeoutError:
+                        frames += _drain(progress, progress_bar)
+                        continue
+                    except StopIteration:
+                        break
+                    finished(number, result)
                     frames += _drain(progress, progress_bar)
-                results = pending.get()
         frames += _drain(progress, progress_bar)
     finally:
         progress_bar.close()
-    return results, frames
+    return frames
 
 
 def _drain(progress: Any, progress_bar: Any) -> int:
@@ -225,33 +292,27 @@ def _drain(progress: Any, progress_bar: Any) -> int:
     frames = 0
     while True:
         try:
-            count = progress.get_nowait()
+            bag_frames = progress.get_nowait()
         except queue.Empty:
             return frames
-        frames += count
-        progress_bar.frames = getattr(progress_bar, "frames", 0) + count
+        frames += bag_frames
+        progress_bar.frames = getattr(progress_bar, "frames", 0) + bag_frames
         elapsed = max(progress_bar.format_dict["elapsed"], 1e-9)
         progress_bar.set_postfix_str(f"{progress_bar.frames / elapsed:.0f} frames/s", refresh=False)
         progress_bar.update(1)
 
 
 def _load_manifest(out_dir: Path) -> dict[str, dict[str, Any]]:
-    import json
 
-    path = out_dir / MANIFEST
+    """The entries of every bag the manifest knows: the last plan's and those it kept."""
+    path = out_dir / bagio.MANIFEST
     if not path.exists():
         return {}
     try:
-        return {entry["name"]: entry for entry in json.loads(path.read_text())["bags"]}
-    except (ValueError, KeyError, TypeError):
+        manifest = json.loads(path.read_text())
+        return {entry["name"]: entry for entry in [*manifest["bags"], *manifest.get("not_in_plan", [])]}
+    except (ValueError, KeyError, TypeError, AttributeError):
         return {}  # an unreadable manifest only costs re-recording
-
-
-def _remove_unplanned(out_dir: Path, planned: set[str]) -> None:
-    """Bags of other parameters or beyond the bag count: the output is exactly the plan."""
-    for path in out_dir.iterdir():
-        if path.is_dir() and path.name not in planned:
-            shutil.rmtree(path)
 
 
 def _metrics(bags: list[dict[str, Any]], monitor: StageMonitor, workers: int, reused: int,

@@ -29,6 +29,7 @@ from pipeline.images import message_to_rgb, resize_to_model
 from sim.types import CameraFrame, LaserScanData, OdometryData
 
 PARTIAL_SUFFIX = ".partial"
+MANIFEST = "manifest.json"  # the acquisition's list of the bags of its plan, beside them
 ROS2_STORAGE_SUFFIXES = (".mcap", ".db3")
 
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
@@ -228,21 +229,39 @@ def find_bags(root: Path) -> list[Path]:
     """Every bag candidate under `root`, sorted: ROS 1 `.bag` files, ROS 2 bag folders (or folders
     that look like an unfinished one: storage files but no metadata.yaml) and loose `.mcap`/`.db3`
     files. Writer staging folders (`.<name>.partial`) are never returned."""
-    root = Path(root)
-    found: list[Path] = []
+    return [path for path, is_bag in _walk(Path(root)) if is_bag]
 
-    def visit(directory: Path) -> None:
-        entries = sorted(p for p in directory.iterdir() if not p.name.startswith("."))
-        for entry in entries:
+
+def find_empty_folders(root: Path) -> list[Path]:
+    """Folders under `root` with no bag candidate anywhere inside (e.g. a recording that never wrote a
+    file), outermost only, sorted; `find_bags` passes over them without a word."""
+    return [path for path, is_bag in _walk(Path(root)) if not is_bag]
+
+
+def _walk(root: Path) -> list[tuple[Path, bool]]:
+    """(path, True) for each bag candidate and (folder, False) for each folder holding none, in order."""
+    found: list[tuple[Path, bool]] = []
+
+    def visit(directory: Path) -> bool:
+        """Whether `directory` holds a bag candidate."""
+        any_bag = False
+        for entry in sorted(p for p in directory.iterdir() if not p.name.startswith(".")):
             if entry.is_dir():
-                is_ros2 = (entry / "metadata.yaml").exists() or any(
-                    p.suffix in ROS2_STORAGE_SUFFIXES for p in entry.iterdir())
-                if is_ros2:
-                    found.append(entry)
+                if (entry / "metadata.yaml").exists() or any(
+                        p.suffix in ROS2_STORAGE_SUFFIXES for p in entry.iterdir()):
+                    found.append((entry, True))
+                    any_bag = True
                 else:
-                    visit(entry)
+                    start = len(found)
+                    if visit(entry):
+                        any_bag = True
+                    else:
+                        del found[start:]  # report the outermost empty folder only
+                        found.append((entry, False))
             elif entry.suffix == ".bag" or entry.suffix in ROS2_STORAGE_SUFFIXES:
-                found.append(entry)
+                found.append((entry, True))
+                any_bag = True
+        return any_bag
 
     if root.is_dir():
         visit(root)
@@ -254,11 +273,23 @@ def is_partial(path: Path) -> bool:
     return any(part.startswith(".") and part.endswith(PARTIAL_SUFFIX) for part in Path(path).parts)
 
 
-def content_hash(path: Path) -> str:
-    """sha256 of a bag's content: the file, or a folder's files in name order (names excluded, so a
-    copied or renamed bag has the same hash)."""
+def storage_files(path: Path) -> list[Path]:
+    """The files that hold a bag's messages, in name order: the file itself for a ROS 1 bag or a loose
+    `.mcap`/`.db3`; for a ROS 2 folder every file in it but `metadata.yaml` (and hidden files)."""
     path = Path(path)
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    if not path.is_dir():
+        return [path]
+    return sorted(p for p in path.iterdir()
+                  if p.is_file() and p.name != "metadata.yaml" and not p.name.startswith("."))
+
+
+def content_hash(path: Path) -> str:
+    """sha256 of a bag's recorded messages: its storage files' bytes, in name order. Names and
+    metadata.yaml are left out, so a recording is the same bag in any packaging: a ROS 2 folder, a
+    loose copy of its `.mcap`, renamed or copied. Raises BagError for a folder without storage file."""
+    files = storage_files(path)
+    if not files:
+        raise BagError(path, "empty bag: no storage file (.mcap or .db3) in the folder")
     digest = hashlib.sha256()
     for file in files:
         with file.open("rb") as stream:
@@ -309,6 +340,7 @@ class CameraSeries:
 
     stamps: np.ndarray
     images: np.ndarray
+    recorded_size: tuple[int, int]  # width, height of the smallest frame as recorded, before resizing
 
 
 @dataclass(frozen=True)
@@ -575,6 +607,7 @@ def _camera(bag: _OpenBag, raw: RawMessages, image_size: tuple[int, int]
     width, height = image_size
     images = np.empty((len(raw), height, width, 3), dtype=np.uint8)
     stamps = np.empty(len(raw), dtype=np.float64)
+    smallest = [math.inf, math.inf]
     for i, (msgtype, data) in enumerate(raw):
         if bag.is_cdr and msgtype == IMAGE_TYPES[0] and cdr.is_little_endian(data):
             msg = cdr.image(data)
@@ -582,9 +615,12 @@ def _camera(bag: _OpenBag, raw: RawMessages, image_size: tuple[int, int]
         else:
             msg = bag.deserialize(data, msgtype)
             stamps[i] = _stamp(msg)
-        images[i] = resize_to_model(message_to_rgb(msg, msgtype), width, height)
+        rgb = message_to_rgb(msg, msgtype)
+        smallest = [min(smallest[0], rgb.shape[1]), min(smallest[1], rgb.shape[0])]
+        images[i] = resize_to_model(rgb, width, height)
     order, dropped = _sorted_unique(stamps)
-    return CameraSeries(stamps=stamps[order], images=images[order]), dropped
+    recorded = (int(smallest[0]), int(smallest[1]))
+    return CameraSeries(stamps=stamps[order], images=images[order], recorded_size=recorded), dropped
 
 
 def _yaw(x: float, y: float, z: float, w: float) -> float:

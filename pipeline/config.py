@@ -1,6 +1,12 @@
 """Loads the run's parameters: `params.yaml` by default, or `conf/` composed with Hydra overrides.
 
-`python -m pipeline.config` rewrites `params.yaml` from `conf/` exactly as `dvc exp run` does.
+Either way the whole configuration is validated when it is loaded (types from conf/, ranges declared
+in `pipeline.config_schema`), so a wrong value fails in one line before any stage starts.
+
+`python -m pipeline.config [overrides]` rewrites `params.yaml` from `conf/` exactly as `dvc exp run`
+does, and refuses to write an invalid one. `python -m pipeline.config check` is the `params` stage
+of dvc.yaml: it validates `params.yaml` before any other stage (and before DVC removes their
+outputs) and writes a marker whose content does not change with the values.
 """
 
 from __future__ import annotations
@@ -9,15 +15,20 @@ import hashlib
 import json
 import sys
 from collections.abc import Sequence
+from functools import lru_cache
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+from yaml import YAMLError
 
+from pipeline.config_schema import CHECK_SCHEMA, Schema, build_schema, problems
 from pipeline.errors import ConfigError
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 CONF_DIR = PROJECT_ROOT / "conf"
 PARAMS_FILE = PROJECT_ROOT / "params.yaml"
+CHECK_FILE = PROJECT_ROOT / "reports" / "params" / "valid.json"  # the `params` stage's marker
 
 
 def compose(overrides: Sequence[str] = (), conf_dir: Path = CONF_DIR) -> DictConfig:
@@ -35,17 +46,53 @@ def compose(overrides: Sequence[str] = (), conf_dir: Path = CONF_DIR) -> DictCon
     return cfg
 
 
+@lru_cache(maxsize=4)
+def schema(conf_dir: Path = CONF_DIR) -> Schema:
+    """The expected kinds of every key, from conf/ itself; composed once per process."""
+    return build_schema(OmegaConf.to_container(compose((), conf_dir)), conf_dir)
+
+
+def validate(cfg: DictConfig, source: str, conf_dir: Path = CONF_DIR) -> DictConfig:
+    """`cfg`, or a ConfigError naming `source` and every key whose value has the wrong type or range."""
+    try:
+        values = OmegaConf.to_container(cfg, resolve=True)
+    except OmegaConfBaseException as exc:
+        raise ConfigError(f"{source}: {' '.join(str(exc).split())}") from None
+    found = problems(values, schema(conf_dir))
+    if found:
+        raise ConfigError(f"{source}: " + "; ".join(found))
+    return cfg
+
+
+def _shown(path: Path) -> str:
+    """A file as the user knows it: relative to the project when inside it."""
+    full = path.resolve()
+    return str(full.relative_to(PROJECT_ROOT)) if full.is_relative_to(PROJECT_ROOT) else str(path)
+
+
+def composed(overrides: Sequence[str] = ()) -> DictConfig:
+    """`conf/` composed with `overrides`, validated."""
+    source = "conf/ with the overrides" if overrides else "conf/"
+    return validate(compose(overrides), source)
+
+
 def load(overrides: Sequence[str] = (), params_file: Path = PARAMS_FILE) -> DictConfig:
-    """The parameters a stage runs with.
+    """The parameters a stage runs with, validated.
 
     Without overrides: `params.yaml` (what DVC tracks). With overrides: a standalone run,
     `conf/` composed with them, the same composition `dvc exp run -S` would make.
     """
     if overrides:
-        return compose(overrides)
+        return composed(overrides)
     if not params_file.exists():
         raise ConfigError(f"{params_file}: not found; run `python -m pipeline.config` to compose it")
-    return OmegaConf.load(params_file)
+    try:
+        cfg = OmegaConf.load(params_file)
+    except (YAMLError, OmegaConfBaseException) as exc:
+        raise ConfigError(f"{_shown(params_file)}: not valid YAML: {' '.join(str(exc).split())}") from None
+    if not isinstance(cfg, DictConfig):
+        raise ConfigError(f"{_shown(params_file)}: expected a mapping of parameter groups")
+    return validate(cfg, _shown(params_file))
 
 
 def params_hash(cfg: DictConfig, keys: Sequence[str]) -> str:
@@ -66,10 +113,26 @@ def require(cfg: DictConfig, key: str) -> object:
     return value
 
 
+def write_params(cfg: DictConfig) -> None:
+    """`params.yaml` from a composition that validated."""
+    PARAMS_FILE.write_text(OmegaConf.to_yaml(cfg), encoding="utf-8")
+    print(f"wrote {_shown(PARAMS_FILE)}")
+
+
+def write_check(cfg: DictConfig) -> None:
+    """The `params` stage's output: the same bytes for every valid params.yaml, so no stage re-runs for it."""
+    CHECK_FILE.parent.mkdir(parents=True, exist_ok=True)
+    CHECK_FILE.write_text(json.dumps({"valid": True, "schema": CHECK_SCHEMA}) + "\n", encoding="utf-8")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
-    overrides = list(sys.argv[1:] if argv is None else argv)
-    PARAMS_FILE.write_text(OmegaConf.to_yaml(compose(overrides)), encoding="utf-8")
-    print(f"wrote {PARAMS_FILE.relative_to(PROJECT_ROOT)}")
+    from pipeline.cli import run_stage  # cli imports this module
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args == ["check"]:
+        run_stage("params", write_check, load=lambda: load([], PARAMS_FILE))
+    else:
+        run_stage("config", write_params, load=lambda: composed(args))
 
 
 if __name__ == "__main__":

@@ -13,17 +13,22 @@ Layout of `data/dataset.h5` (schema version `SCHEMA_VERSION`):
 Attributes: `schema_version`, `distances` (P,) m, `range_edges` (R+1,) rad in column order
 (column 0 is the leftmost range, so edges decrease: angles are counter-clockwise positive),
 `threshold` m, `tolerances` (forward m, lateral m, heading rad), `params_hash`, and per bag
-`bag_names`, `bag_hashes` (sha256 of content), `bag_families`, `bag_splits` (values of `SPLITS`).
+`bag_names`, `bag_hashes` (sha256 of the recorded messages, `bagio.content_hash`), `bag_families`,
+`bag_splits` (values of `SPLITS`).
 """
 
 from __future__ import annotations
 
+import errno
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from pipeline.atomic import publish, remove_stale_temps, temp_path
 from pipeline.errors import SchemaError
 
 SCHEMA_VERSION = 1
@@ -110,16 +115,33 @@ def write_dataset(
 
 class DatasetWriter:
     """Writes a dataset batch by batch (e.g. one bag at a time, so memory stays bounded) into a
-    temporary file; `finish(meta)` adds the attributes and renames it into place. Leaving the
-    `with` block without `finish` (an error) removes the temporary file."""
+    temporary file of its own (`pipeline.atomic`: two extracts at once do not collide); `finish(meta)`
+    adds the attributes and renames it into place. Leaving the `with` block without `finish` (an
+    error) removes the temporary file; a finished dataset already in place is never touched. A write
+    that fails (disk full) is one OSError naming the dataset."""
 
     FLUSH_FRAMES = 2048  # batches are gathered to this many frames: one HDF5 write per field, not per bag
 
     def __init__(self, path: Path, image_size: tuple[int, int], positions: int, ranges: int) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = self.path.with_name(f".{self.path.name}.tmp")
-        self._file = h5py.File(self._tmp, "w")
+        remove_stale_temps(self.path)  # of writers that were killed: a temporary name is never reused
+        self._tmp = temp_path(self.path)
+        try:
+            self._stream = _GuardedFile(self._tmp)
+        except OSError as exc:  # named after the dataset, not the temporary name
+            raise OSError(exc.errno, exc.strerror, str(self.path)) from exc
+        try:
+            with self._writing():
+                self._file = h5py.File(self._stream, "w")
+                self._create_datasets(image_size, positions, ranges)
+        except BaseException:
+            self._discard()
+            raise
+        self._pending: dict[str, list[np.ndarray]] = {name: [] for name in self._layout}
+        self._pending_frames = 0
+
+    def _create_datasets(self, image_size: tuple[int, int], positions: int, ranges: int) -> None:
         self._bags_seen = -1
         height, width = image_size
         self._layout: dict[str, tuple[tuple[int, ...], type]] = {
@@ -136,16 +158,43 @@ class DatasetWriter:
                 name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=(256, *shape),
                 compression="gzip" if compressed else None, compression_opts=4 if compressed else None,
                 shuffle=compressed)
-        self._pending: dict[str, list[np.ndarray]] = {name: [] for name in self._layout}
-        self._pending_frames = 0
 
     def __enter__(self) -> DatasetWriter:
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, *_: object) -> None:
-        if self._file.id.valid:
-            self._file.close()
-        self._tmp.unlink(missing_ok=True)  # still there only when finish() was not reached
+        self._discard()
+
+    def _discard(self) -> None:
+        """Close and remove the temporary file: still there only when finish() was not reached."""
+        try:
+            file = getattr(self, "_file", None)
+            if file is not None and file.id.valid:
+                file.close()
+        except Exception:  # the file is thrown away; the error that led here is the one to report
+            pass
+        finally:
+            self._stream.close()
+            self._tmp.unlink(missing_ok=True)
+
+    @contextmanager
+    def _writing(self) -> Iterator[None]:
+        """Around h5py calls that write: a failed write (kept by the guard) or an error HDF5 raises
+        about the file becomes one OSError naming the dataset, e.g. `data/dataset.h5: No space left
+        on device`, instead of h5py's RuntimeError."""
+        try:
+            yield
+        except (OSError, RuntimeError) as exc:
+            raise self._os_error(exc) from exc
+        if self._stream.error is not None:
+            raise self._os_error(self._stream.error)
+
+    def _os_error(self, exc: BaseException) -> OSError:
+        cause = self._stream.error or exc
+        if isinstance(cause, OSError) and cause.errno is not None:
+            return OSError(cause.errno, cause.strerror or str(cause), str(self.path))
+        first_line = (str(cause).strip().splitlines() or [type(cause).__name__])[0]
+        return OSError(errno.EIO, f"HDF5 could not write the dataset ({first_line})", str(self.path))
 
     def append(self, images: np.ndarray, labels: np.ndarray, mask: np.ndarray, bag_index: np.ndarray,
                stamp: np.ndarray, pose: np.ndarray) -> None:
@@ -169,7 +218,8 @@ class DatasetWriter:
         if n:
             self._bags_seen = max(self._bags_seen, int(bag_index.max()))
         if self._pending_frames >= self.FLUSH_FRAMES:
-            self._flush()
+            with self._writing():
+                self._flush()
 
     def _flush(self) -> None:
         for name, arrays in self._pending.items():
@@ -183,7 +233,8 @@ class DatasetWriter:
 
     def finish(self, meta: DatasetMeta) -> None:
         """Write the attributes and move the file into place."""
-        self._flush()
+        with self._writing():
+            self._flush()
         f = self._file
         if f["labels"].shape[1:] != (meta.positions, meta.ranges):
             raise SchemaError(self.path, f"labels {f['labels'].shape[1:]} but meta has "
@@ -191,30 +242,87 @@ class DatasetWriter:
         _validate_meta(self.path, meta)
         if self._bags_seen >= len(meta.bag_names):
             raise SchemaError(self.path, f"bag index outside 0..{len(meta.bag_names) - 1}", field="bag_index")
-        f.attrs["schema_version"] = SCHEMA_VERSION
-        f.attrs["distances"] = np.asarray(meta.distances, dtype=np.float64)
-        f.attrs["range_edges"] = np.asarray(meta.range_edges, dtype=np.float64)
-        f.attrs["threshold"] = float(meta.threshold)
-        f.attrs["tolerances"] = np.asarray(meta.tolerances, dtype=np.float64)
-        f.attrs["params_hash"] = meta.params_hash
-        for key in ("bag_names", "bag_hashes", "bag_families", "bag_splits"):
-            f.attrs[key] = np.array(getattr(meta, key), dtype=h5py.string_dtype())
-        for key, value in meta.extra.items():
-            f.attrs[f"extra_{key}"] = value
-        f.close()
-        self._tmp.replace(self.path)
+        with self._writing():
+            f.attrs["schema_version"] = SCHEMA_VERSION
+            f.attrs["distances"] = np.asarray(meta.distances, dtype=np.float64)
+            f.attrs["range_edges"] = np.asarray(meta.range_edges, dtype=np.float64)
+            f.attrs["threshold"] = float(meta.threshold)
+            f.attrs["tolerances"] = np.asarray(meta.tolerances, dtype=np.float64)
+            f.attrs["params_hash"] = meta.params_hash
+            for key in ("bag_names", "bag_hashes", "bag_families", "bag_splits"):
+                f.attrs[key] = np.array(getattr(meta, key), dtype=h5py.string_dtype())
+            for key, value in meta.extra.items():
+                f.attrs[f"extra_{key}"] = value
+            f.close()  # HDF5 writes most of the file here, from its caches
+        self._stream.close()
+        publish(self._tmp, self.path)
+
+
+class _GuardedFile:
+    """The temporary file as HDF5 writes it (h5py's `fileobj` driver). HDF5 does not recover from a
+    failed write: its cache stays dirty, every close fails again and the library crashes when the
+    interpreter exits (a segfault after the traceback). So the first OSError (disk full, I/O error)
+    is kept in `error` and later writes are dropped: HDF5 can close, and the writer reports the
+    error and removes the file, which is useless by then."""
+
+    def __init__(self, path: Path) -> None:
+        self._raw = open(path, "xb+", buffering=0)  # noqa: SIM115 - closed by close()
+        self.error: OSError | None = None
+
+    def write(self, data: bytes | memoryview) -> int:
+        view = memoryview(data).cast("B")
+        if self.error is None:
+            try:
+                written = 0
+                while written < len(view):  # a raw write may write less than asked
+                    written += self._raw.write(view[written:]) or 0
+            except OSError as exc:
+                self.error = exc
+        return len(view)
+
+    def truncate(self, size: int | None = None) -> int:
+        if self.error is None:
+            try:
+                return self._raw.truncate(size)
+            except OSError as exc:
+                self.error = exc
+        return self._raw.tell() if size is None else size
+
+    def read(self, size: int = -1) -> bytes:
+        return self._raw.read(size)
+
+    def readinto(self, buffer: bytearray | memoryview) -> int:
+        return self._raw.readinto(buffer) or 0
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._raw.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._raw.tell()
+
+    def flush(self) -> None:
+        """Nothing is buffered here (unbuffered raw file)."""
+
+    def close(self) -> None:
+        self._raw.close()
+
+
+def open_dataset_file(path: Path) -> h5py.File:
+    """The dataset file opened read-only; a missing or unreadable (truncated, foreign) file is a
+    SchemaError naming it, never h5py's OSError."""
+    path = Path(path)
+    if not path.exists():
+        raise SchemaError(path, "dataset not found; run the extract stage first")
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        raise SchemaError(path, f"not a readable HDF5 file ({exc})") from None
 
 
 def read_dataset(path: Path) -> Dataset:
     """Open and validate a dataset; a file of another version or shape raises SchemaError."""
     path = Path(path)
-    if not path.exists():
-        raise SchemaError(path, "dataset not found; run the extract stage first")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise SchemaError(path, f"not a readable HDF5 file ({exc})") from exc
-    with f:
+    with open_dataset_file(path) as f:
         version = f.attrs.get("schema_version")
         if version is None:
             raise SchemaError(path, "no schema version; not a dataset written by pipeline.extract",
@@ -228,7 +336,7 @@ def read_dataset(path: Path) -> Dataset:
         for name in REQUIRED_ATTRS:
             if name not in f.attrs:
                 raise SchemaError(path, "missing attribute", field=name)
-        arrays = {name: f[name][()] for name in FRAME_FIELDS}
+        arrays = {name: _read_field(path, f, name) for name in FRAME_FIELDS}
         meta = DatasetMeta(
             distances=np.asarray(f.attrs["distances"], dtype=np.float64),
             range_edges=np.asarray(f.attrs["range_edges"], dtype=np.float64),
@@ -241,6 +349,14 @@ def read_dataset(path: Path) -> Dataset:
         )
     _validate_arrays(path, meta=meta, **arrays)
     return Dataset(path=path, meta=meta, **arrays)
+
+
+def _read_field(path: Path, f: h5py.File, name: str) -> np.ndarray:
+    try:
+        return f[name][()]
+    except OSError as exc:  # a truncated file opens, then fails on the chunks it lost
+        raise SchemaError(path, f"cannot be read, the file is truncated or damaged ({exc})",
+                          field=name) from None
 
 
 def _text(value: object) -> str:

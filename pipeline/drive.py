@@ -22,6 +22,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import prototype
+from pipeline.atomic import atomic_path
 from pipeline.bagio import FrameNames, TopicNames, find_bags
 from pipeline.cli import run_stage
 from pipeline.errors import ConfigError, InputFileError
@@ -267,14 +268,11 @@ def summarize(outcomes: list[EpisodeOutcome], families: list[str]
 
 
 def write_table(path: Path, rows: list[dict[str, Any]]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as stream:
+    with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as stream:
         writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
         writer.writeheader()
         for row in rows:
             writer.writerow({k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()})
-    tmp.replace(path)
 
 
 def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: list[EpisodeOutcome],

@@ -3,10 +3,23 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 
 class PipelineError(Exception):
     """Base of every error a stage reports to the user instead of a traceback."""
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Rebuilt from its state, not by calling __init__ again: subclasses take other arguments, and a
+        # worker process's error must unpickle in the parent (a pool that cannot unpickle one hangs).
+        return _restore, (type(self), self.args, self.__dict__)
+
+
+def _restore(cls: type[PipelineError], args: tuple[Any, ...], state: dict[str, Any]) -> PipelineError:
+    error = cls.__new__(cls)
+    error.args = args
+    error.__dict__.update(state)
+    return error
 
 
 class ConfigError(PipelineError):

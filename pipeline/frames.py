@@ -6,12 +6,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import h5py
 import numpy as np
 import torch
 from torch import Tensor
 
-from pipeline.dataset import Dataset
+from pipeline.dataset import Dataset, open_dataset_file
 from pipeline.errors import ConfigError, SchemaError
 
 STATS_CHUNK = 2048  # frames converted to float at a time, so statistics never need a float copy of all
@@ -21,9 +20,7 @@ def check_fits_in_memory(path: Path, limit_mib: float) -> None:
     """Refuse a dataset whose images exceed `train.max_dataset_mib` before reading it: training keeps
     every frame in memory and has no streaming fallback."""
     path = Path(path)
-    if not path.exists():
-        raise SchemaError(path, "dataset not found; run the extract stage first")
-    with h5py.File(path, "r") as f:
+    with open_dataset_file(path) as f:
         if "images" not in f:
             raise SchemaError(path, "missing dataset", field="images")
         mib = int(np.prod(f["images"].shape)) / 2**20

@@ -1,5 +1,5 @@
 """Camera messages to model input: decode sensor_msgs Image/CompressedImage to RGB uint8 and resize
-to the network's input size with OpenCV."""
+to the network's input size with OpenCV, and tell when a recording is far smaller than that size."""
 
 from __future__ import annotations
 
@@ -55,3 +55,13 @@ def resize_to_model(rgb: np.ndarray, width: int, height: int) -> np.ndarray:
     if rgb.shape[0] == height and rgb.shape[1] == width:
         return rgb
     return cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
+
+
+UPSCALE_WARNING = 2.0  # recorded images this many times smaller than the model input, in width or height
+
+
+def much_smaller(recorded: tuple[int, int], model: tuple[int, int]) -> bool:
+    """Whether a recorded (width, height) is less than half the model input's in either dimension:
+    upscaled that far, the frames carry little of what the network is meant to see (a wrong camera
+    topic or a thumbnail stream, most likely)."""
+    return any(size * UPSCALE_WARNING < target for size, target in zip(recorded, model, strict=True))

@@ -1,5 +1,6 @@
 """Labels from laser and odometry (thesis 4.2.1-4.2.3, eq. 8-9), pure numpy: the distances d_k,
-the angular ranges, a per-scan obstacle table and the matching of each anchor (camera frame) to the
+the angular ranges, a per-scan obstacle table (with the laser readings of REP 117: -inf an obstacle
+closer than range_min, +inf no return, NaN invalid) and the matching of each anchor (camera frame) to the
 later sample (scan) that lies d_k ahead of it.
 
 Conventions: angles are counter-clockwise positive in the robot base frame (ROS), so positive is
@@ -57,6 +58,41 @@ def beam_columns(beam_angles: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return columns
 
 
+INVALID_KINDS = ("nan", "below_min", "above_max")  # REP 117 readings that say nothing about the range
+
+
+@dataclass(frozen=True)
+class ObstacleTable:
+    """Per scan and range (cell), eq. 9 with the readings of REP 117; see `obstacle_table`."""
+
+    obstacle: np.ndarray  # (n_scans, R) uint8: 1 where a beam of the range sees an obstacle
+    known: np.ndarray  # (n_scans, R) bool: an obstacle, or enough valid beams to call the range free
+    beams: int  # beams within the span, over all scans
+    invalid: dict[str, int]  # of those, the invalid ones by kind (INVALID_KINDS)
+
+
+def classify_beams(ranges: np.ndarray, threshold: float, range_min: float, range_max: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(obstacle, free) bool arrays shaped like `ranges`, per REP 117.
+
+    Obstacle: `-inf` (closer than range_min) or a reading in [range_min, threshold]. Free: `+inf` (no
+    return out to range_max) or a reading in [range_min, range_max] beyond the threshold. Neither
+    (invalid): NaN, and finite readings below range_min (drivers' 0.0 "no reading") or above range_max.
+    """
+    in_range = (ranges >= range_min) & (ranges <= range_max)  # NaN and inf compare False or fail here
+    obstacle = np.isneginf(ranges) | (in_range & (ranges <= threshold))
+    free = np.isposinf(ranges) | (in_range & (ranges > threshold))
+    return obstacle, free
+
+
+def invalid_beams(ranges: np.ndarray, range_min: float, range_max: float) -> dict[str, int]:
+    """How many readings of `ranges` are invalid, by kind (INVALID_KINDS)."""
+    finite = np.isfinite(ranges)
+    return {"nan": int(np.isnan(ranges).sum()),
+            "below_min": int((finite & (ranges < range_min)).sum()),
+            "above_max": int((finite & (ranges > range_max)).sum())}
+
+
 def obstacle_table(
     ranges: np.ndarray,
     beam_angles: np.ndarray,
@@ -64,16 +100,24 @@ def obstacle_table(
     threshold: float,
     range_min: float,
     range_max: float,
-) -> np.ndarray:
-    """(n_scans, R) uint8, eq. 9: 1 where any valid beam of the range reads <= threshold.
-
-    NaN, inf and readings outside [range_min, range_max] are no return, never an obstacle. Ranges
-    count from the laser, whose offset from the base origin (a few cm) is neglected.
+    min_valid_fraction: float,
+) -> ObstacleTable:
+    """Eq. 9 per scan and range with the beams classified by `classify_beams`: a range is an obstacle
+    (1) when any beam of it sees one, free (0) when none does and at least `min_valid_fraction` of its
+    beams (and at least one) are valid, unknown otherwise: a dead or blinded laser is no evidence of
+    free space. Ranges count from the laser, whose offset from the base origin (a few cm) is neglected.
     """
-    hit = (ranges >= range_min) & (ranges <= range_max) & (ranges <= threshold)  # NaN compares False
     columns = beam_columns(beam_angles, edges)
     membership = (columns[:, None] == np.arange(len(edges) - 1)[None, :]).astype(np.float32)
-    return (hit.astype(np.float32) @ membership > 0).astype(np.uint8)
+    obstacle, free = classify_beams(ranges, threshold, range_min, range_max)
+    # float32 sums of 0/1 over at most a few thousand beams are exact.
+    hits = obstacle.astype(np.float32) @ membership
+    valid = (obstacle | free).astype(np.float32) @ membership
+    per_range = membership.sum(axis=0)
+    known = (hits > 0) | ((valid >= min_valid_fraction * per_range) & (valid > 0))
+    return ObstacleTable(obstacle=(hits > 0).astype(np.uint8), known=known,
+                         beams=int(ranges.shape[0] * (columns >= 0).sum()),
+                         invalid=invalid_beams(ranges[:, columns >= 0], range_min, range_max))
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
@@ -155,8 +199,10 @@ def within_recording(anchor_progress: np.ndarray, first_sample: np.ndarray, samp
     return (furthest[:, None] >= distances[None, :] - forward_tolerance) & (first_sample < m)[:, None]
 
 
-def gather_labels(table: np.ndarray, index: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """labels (N, P, R) uint8 from the per-sample obstacle table, 0 where unknown; mask (N, P, R) bool."""
-    mask = np.repeat(valid[:, :, None], table.shape[1], axis=2)
-    labels = np.where(mask, table[index], 0).astype(np.uint8)
+def gather_labels(obstacle: np.ndarray, known: np.ndarray, index: np.ndarray, valid: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """labels (N, P, R) uint8 from the per-sample obstacle table, 0 where unknown; mask (N, P, R) bool:
+    the sample was placed (`valid`, from `match_distances`) and its range is known (`ObstacleTable`)."""
+    mask = valid[:, :, None] & known[index]
+    labels = np.where(mask, obstacle[index], 0).astype(np.uint8)
     return labels, mask

@@ -12,7 +12,10 @@ the same metadata travels as `meta.json` inside the file.
 
 from __future__ import annotations
 
+import io
 import json
+import pickle
+import re
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -23,6 +26,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from pipeline.atomic import atomic_path
 from pipeline.dataset import LabelGrid
 from pipeline.errors import SchemaError
 from pipeline.models import build_model, to_chw_float
@@ -112,7 +116,7 @@ def save_model(path: Path, model: TrainedModel) -> None:
     payload = model.metadata()
     payload["state_dict"] = {k: v.detach().cpu() for k, v in model.net.state_dict().items()}
     payload["info"] = model.info
-    _atomic(path, lambda tmp: torch.save(payload, tmp))
+    _atomic(path, lambda buffer: torch.save(payload, buffer))
 
 
 def load_model(path: Path, device: str | torch.device = "cpu") -> TrainedModel:
@@ -122,8 +126,15 @@ def load_model(path: Path, device: str | torch.device = "cpu") -> TrainedModel:
         raise SchemaError(path, "model file not found; run the train stage first")
     try:
         payload = torch.load(path, map_location=device, weights_only=True)
+    except pickle.UnpicklingError as exc:
+        refused = re.search(r"GLOBAL (\S+)", str(exc))
+        if refused:  # the safe unpickler met an object other than tensors and plain values
+            raise SchemaError(path, f"refused: it asks to load {refused.group(1)}, a Python object that "
+                              "could run code when unpickled; only model files written by pipeline.train "
+                              "are read") from None
+        raise SchemaError(path, "not a readable model file (not a PyTorch tensor archive)") from None
     except Exception as exc:  # torch raises several unrelated types for a broken or foreign file
-        raise SchemaError(path, f"not a readable model file ({exc})") from exc
+        raise SchemaError(path, f"not a readable model file ({_first_line(exc)})") from exc
     meta = _validated(path, payload)
     net = build_model(meta["model_config"], meta["positions"], meta["ranges"], meta["image_size"],
                       meta["normalization"]["mean"], meta["normalization"]["std"])
@@ -148,7 +159,7 @@ def export_torchscript(path: Path, model: TrainedModel) -> None:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", JIT_DEPRECATION, DeprecationWarning)
         scripted = torch.jit.script(Predictor(net.eval()))
-        _atomic(path, lambda tmp: torch.jit.save(scripted, str(tmp), _extra_files=extra))
+        _atomic(path, lambda buffer: torch.jit.save(scripted, buffer, _extra_files=extra))
 
 
 def load_export(path: Path) -> ExportedModel:
@@ -162,12 +173,18 @@ def load_export(path: Path) -> ExportedModel:
             warnings.filterwarnings("ignore", JIT_DEPRECATION, DeprecationWarning)
             module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
     except Exception as exc:  # TorchScript raises RuntimeError or ValueError depending on the damage
-        raise SchemaError(path, f"not a readable TorchScript export ({exc})") from exc
+        raise SchemaError(path, f"not a readable TorchScript export ({_first_line(exc)})") from exc
     if not extra[EXPORT_META]:
         raise SchemaError(path, "no embedded metadata; not an export of pipeline.train", field=EXPORT_META)
     meta = _validated(path, json.loads(extra[EXPORT_META]), weights=False)
     return ExportedModel(module=module.eval(), image_size=tuple(meta["image_size"]),
                          distances=np.asarray(meta["distances"]), range_edges=np.asarray(meta["range_edges"]))
+
+
+def _first_line(exc: BaseException) -> str:
+    """The first line of an exception's message: torch's run on for pages of advice."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _validated(path: Path, payload: Any, weights: bool = True) -> dict[str, Any]:
@@ -189,9 +206,10 @@ def _validated(path: Path, payload: Any, weights: bool = True) -> dict[str, Any]
     return payload
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    write(tmp)
-    tmp.replace(path)
+def _atomic(path: Path, serialize: Callable[[io.BytesIO], None]) -> None:
+    """Serialize into memory, then write the bytes atomically: torch's own writers turn a full disk
+    into an opaque RuntimeError, a plain write gives the OSError that names the file."""
+    buffer = io.BytesIO()
+    serialize(buffer)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(buffer.getbuffer())

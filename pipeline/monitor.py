@@ -9,6 +9,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from pipeline.atomic import atomic_write_text
+
 
 def peak_rss_mib() -> float:
     """Peak resident memory of this process and its finished children, in MiB."""
@@ -53,7 +55,4 @@ class StageMonitor:
 
 def write_json(path: Path, payload: dict[str, Any]) -> None:
     """Write a metrics/manifest JSON atomically (never a half-written file on a crash)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(payload, indent=2, sort_keys=True, allow_nan=True) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    atomic_write_text(path, json.dumps(payload, indent=2, sort_keys=True, allow_nan=True) + "\n")

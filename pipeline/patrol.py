@@ -20,7 +20,7 @@ from pipeline.config import params_hash
 from pipeline.errors import ConfigError, SimulationError
 from pipeline.labels import label_distances, range_edges
 from pipeline.oracle import GridGeometry
-from pipeline.recording import save_recording, sensor_costs
+from pipeline.recording import count, save_recording, sensor_costs
 from sim.params import FAMILIES, RobotParams, WorldSpec
 
 HELDOUT_REASON = "the held-out family is the test split; a patrol there would train on it"
@@ -66,10 +66,12 @@ def label_geometry(cfg: DictConfig) -> dict[str, Any]:
 
 def plan_patrols(cfg: DictConfig) -> list[PatrolJob]:
     """`acquire.patrol.loops` loops per family of `acquire.patrol.families`; none without the key."""
-    patrol = OmegaConf.select(cfg, "acquire.patrol", default=None)
-    if patrol is None or int(patrol.loops) == 0:
+    if OmegaConf.select(cfg, "acquire.patrol", default=None) is None:
         return []
-    patrol = OmegaConf.to_container(patrol, resolve=True)
+    loops = count(cfg, "acquire.patrol.loops")
+    if loops == 0:
+        return []
+    patrol = OmegaConf.to_container(cfg.acquire.patrol, resolve=True)
     heldout = OmegaConf.select(cfg, "acquire.heldout.family", default=None)
     for family in patrol["families"]:
         if family not in FAMILIES:
@@ -87,7 +89,7 @@ def plan_patrols(cfg: DictConfig) -> list[PatrolJob]:
         digest = params_hash(OmegaConf.create(shaping), list(shaping))[:8]
         jobs += [PatrolJob(family, index, patrol_seed(int(cfg.seed), family, index), family_world, robot,
                            patrol, grid, dict(robot["topics"]), dict(robot["frames"]), digest)
-                 for index in range(int(patrol["loops"]))]
+                 for index in range(loops)]
     return jobs
 
 

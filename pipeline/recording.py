@@ -1,13 +1,19 @@
 """What both kinds of acquire job share: writing a finished recording as a bag with its manifest entry,
-and the sensor cost measurement that sets the stage's frame-rate yardstick."""
+the sensor cost measurement that sets the stage's frame-rate yardstick, and the check of the counts that
+size their plans (one `ConfigError` naming the key, before anything is simulated or written)."""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Protocol
 
+from omegaconf import DictConfig, OmegaConf
+
 from pipeline import bagio
+from pipeline.errors import ConfigError
 from sim.types import Recording
 
 
@@ -28,6 +34,14 @@ class BagJob(Protocol):
 SENSOR_CALIBRATION_CALLS = 10
 
 
+def count(cfg: DictConfig, key: str, minimum: int = 0) -> int:
+    """The integer parameter `key`, at least `minimum`; a ConfigError naming it otherwise."""
+    value = OmegaConf.select(cfg, key, default=None)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(f"{key} = {value!r}: expected an integer >= {minimum}")
+    return value
+
+
 def sensor_costs(sim: Any, calls: int = SENSOR_CALIBRATION_CALLS) -> tuple[float, float]:
     """Seconds of one camera render and one laser scan in this world, at the robot's pose."""
     start = time.perf_counter()
@@ -37,6 +51,17 @@ def sensor_costs(sim: Any, calls: int = SENSOR_CALIBRATION_CALLS) -> tuple[float
     for _ in range(calls):
         sim.scan()
     return (middle - start) / calls, (time.perf_counter() - middle) / calls
+
+
+@contextmanager
+def naming_file(path: Path) -> Iterator[None]:
+    """An OSError without a file name (a write to a full disk names none) gets `path` as its file."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is not None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
 
 
 def save_recording(job: BagJob, index: int, recording: Recording, length_m: float, out_dir: Path,
@@ -55,14 +80,15 @@ def save_recording(job: BagJob, index: int, recording: Recording, length_m: floa
         **extra,
     }
     if not (out_dir / name).exists():
-        bagio.write_bag(
-            out_dir / name, camera=recording.camera, scans=recording.scans, odometry=recording.odometry,
-            ground_truth=recording.ground_truth, topics=bagio.TopicNames.from_cfg(job.topics),
-            frames=bagio.FrameNames.from_cfg(job.frames),
-            laser_mount_yaw=float(job.robot["laser"]["mount_yaw"]),
-            metadata={k: str(entry[k]) for k in
-                      ("family", "world_seed", "world_index", "recording", "kind", "params_hash")},
-        )
+        with naming_file(out_dir / name):
+            bagio.write_bag(
+                out_dir / name, camera=recording.camera, scans=recording.scans, odometry=recording.odometry,
+                ground_truth=recording.ground_truth, topics=bagio.TopicNames.from_cfg(job.topics),
+                frames=bagio.FrameNames.from_cfg(job.frames),
+                laser_mount_yaw=float(job.robot["laser"]["mount_yaw"]),
+                metadata={k: str(entry[k]) for k in
+                          ("family", "world_seed", "world_index", "recording", "kind", "params_hash")},
+            )
     if progress is not None:
         progress.put(len(recording.camera))
     return entry

@@ -15,6 +15,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import config, report_compare
+from pipeline.atomic import atomic_write_text
 from pipeline.cli import run_stage
 from pipeline.report_document import Document
 from pipeline.report_inputs import RunOutputs
@@ -99,9 +100,7 @@ def write_document(document: Document, reports_dir: Path, name: str) -> list[Pat
     written = []
     for suffix, text in ((".md", render_markdown(document)), (".tex", render_latex(document))):
         path = reports_dir / f"{name}{suffix}"
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(path)
+        atomic_write_text(path, text)
         written.append(path)
     return written
 

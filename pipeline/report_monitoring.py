@@ -108,6 +108,25 @@ def unknown_labels(unplaced_fraction_per_distance: Sequence[float], *, max_fract
     return [Finding("unknown labels", observed, advice)]
 
 
+def invalid_beams(invalid_beam_fraction: Mapping[str, float], *, max_fraction: float) -> list[Finding]:
+    """Bags whose laser read NaN or outside [range_min, range_max] on more than `max_fraction` of the
+    beams within the span (REP 117). Their ranges are unknown where too few beams were valid, so a dead
+    laser costs labels instead of turning into free space; the finding names the worst bag."""
+    high = {bag: float(f) for bag, f in invalid_beam_fraction.items() if float(f) > max_fraction}
+    if not high:
+        return []
+    worst = max(high, key=lambda bag: high[bag])
+    others = len(high) - 1
+    observed = (
+        f"bag {worst} has {high[worst]:.1%} invalid laser beams (NaN or outside [range_min, range_max]), "
+        f"above {max_fraction:.0%}" + (f"; {others} other bag{'s' * (others > 1)} too" if others else "")
+    )
+    advice = ("check the laser driver and its cable (NaN, 0.0 or over-range readings), and that the scans' "
+              "range_min and range_max match the sensor; extract.min_valid_beam_fraction sets when a range "
+              "with few valid beams is left unknown")
+    return [Finding("invalid laser beams", observed, advice)]
+
+
 def single_class_cells(split: str, nan_cells: Sequence[Sequence[int]]) -> list[Finding]:
     """(distance index, range) cells whose AUC is undefined because the split holds one class only there."""
     if not nan_cells:
@@ -210,6 +229,10 @@ def monitor_run(outputs: RunOutputs, checks: Mapping[str, Any]) -> Monitoring:
         "unknown labels": lambda: unknown_labels(
             outputs.value("extract", "labels.unplaced_fraction_per_distance"),
             max_fraction=checks["unknown_fraction"],
+        ),
+        "invalid laser beams": lambda: invalid_beams(
+            outputs.value("extract", "bags.invalid_beam_fraction"),
+            max_fraction=checks["invalid_beam_fraction"],
         ),
         "single-class cells (val)": lambda: single_class_cells(
             "val", outputs.value("evaluate", "val.nan_cell_list")

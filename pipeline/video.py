@@ -10,6 +10,7 @@ from types import TracebackType
 import cv2
 import numpy as np
 
+from pipeline.atomic import publish, remove_stale_temps, temp_path
 from pipeline.bagio import FrameNames, TopicNames, read_bag
 from pipeline.errors import PipelineError
 from pipeline.model_io import ExportedModel
@@ -25,11 +26,12 @@ class Mp4Writer:
         self.path = Path(path)
         self.fps = fps
         self.frames = 0
-        self._tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
+        self._tmp = temp_path(self.path, keep_suffix=True)  # OpenCV picks the container by the suffix
         self._writer: cv2.VideoWriter | None = None
 
     def __enter__(self) -> Mp4Writer:
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temps(self.path)
         return self
 
     def write(self, rgb: np.ndarray) -> None:
@@ -47,7 +49,7 @@ class Mp4Writer:
         if self._writer is not None:
             self._writer.release()
         if exc_type is None and self.frames:
-            self._tmp.replace(self.path)
+            publish(self._tmp, self.path)
         else:
             self._tmp.unlink(missing_ok=True)
 

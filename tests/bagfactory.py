@@ -2,12 +2,13 @@
 
 The robot drives straight along +x from the origin; an optional wall faces it (perpendicular to x)
 so every scan is computed exactly; chosen odometry samples can be pushed sideways (drift) and
-chosen scans left out, chosen camera frames recorded twice.
+chosen scans left out, chosen camera frames recorded twice, the recorded ranges rewritten (a dead or
+blinded laser).
 """
 
 from __future__ import annotations
 
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -54,6 +55,8 @@ class SyntheticRun:
     repeated_frames: Collection[int] = ()  # camera frames recorded twice (same stamp)
     image_size: tuple[int, int] = (80, 64)  # width, height
     start: float = 0.0  # first stamp, s
+    # (frames, beams) float32 ranges as the geometry gives them -> the ranges recorded (e.g. NaN, -inf)
+    ranges_override: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 def scan_ranges(run: SyntheticRun, robot_x: np.ndarray) -> np.ndarray:
@@ -103,6 +106,8 @@ def write_synthetic_bag(
               for _ in range(2 if i in run.repeated_frames else 1)]
     fov = np.radians(run.fov_deg)
     ranges = scan_ranges(run, robot_x)
+    if run.ranges_override is not None:
+        ranges = np.asarray(run.ranges_override(ranges.copy()), dtype=np.float32)
     scans = [LaserScanData(float(t), -fov / 2, fov / (run.beams - 1), run.range_min, run.range_max, ranges[i])
              for i, t in enumerate(stamps) if i not in run.missing_scans]
     per_frame = round(run.odom_hz / run.camera_hz)

@@ -61,13 +61,16 @@ def healthy_metrics() -> dict[str, dict[str, Any]]:
             "frames": {"kept": 1100, "dropped_by_reason": {"no_sync": 60}, "duplicate_messages_dropped": {},
                        "frames_per_s": 55.0},
             "bags": {"used": 6, "skipped": 0, "skipped_reasons": {},
-                     "per_split": {"train": 4, "val": 1, "test": 1}},
+                     "per_split": {"train": 4, "val": 1, "test": 1},
+                     "invalid_beam_fraction": {"rec_03": 0.002}},  # bags with any, worst first
             "labels": {
                 "unknown_fraction_per_distance": [0.05, 0.1, 0.15, 0.2],
                 "unplaced_fraction_per_distance": [0.0, 0.01, 0.02, 0.02],
                 "positive_rate_per_cell": [[0.1, 0.3, None]] * POSITIONS,
                 "positive_rate_per_range": [0.1, 0.3, 0.1],
                 "positive_rate": 0.17,
+                "invalid_beams": {"nan": 120, "below_min": 0, "above_max": 0, "total": 120, "beams": 60000,
+                                  "fraction": 0.002, "labels_masked": 0},
             },
             "stage": _stage_block(20.0, 1100, "frames"),
         },

@@ -88,10 +88,19 @@ def test_more_bags_reuse_the_recorded_ones_and_new_parameters_record_anew(tmp_pa
     grown = acquire(compose([*SMALL, "acquire.workers=1", "acquire.bags=3"]), bags, tmp_path / "report")
     assert grown["bags_reused"] == 4 and grown["bags_recorded"] == 1
     assert {name: (bags / name).stat().st_mtime_ns for name in first} == stamps
+    grown_hashes = _bag_hashes(bags)
     changed = acquire(compose([*SMALL, "acquire.workers=1", "acquire.safe_d=0.6"]), bags, tmp_path / "report")
-    # The state machine's bags record anew; the patrol loop does not depend on it and is kept.
-    assert changed["bags_reused"] == 1
-    assert set(_bag_hashes(bags)) & set(first) == {name for name in first if "patrol" in name}
+    # The state machine's bags record anew; the patrol loop does not depend on it and is reused.
+    assert changed["bags_reused"] == 1 and changed["bags_recorded"] == 3
+    # The other parameters' bags stay on disk, unchanged, outside the manifest.
+    assert changed["bags_not_in_plan"] == 4
+    assert {name: _bag_hashes(bags)[name] for name in grown_hashes} == grown_hashes
+    manifest = json.loads((bags / "manifest.json").read_text())
+    assert len(manifest["bags"]) == manifest["planned"] == 4
+    assert {entry["name"] for entry in manifest["bags"]} & set(grown_hashes) == {
+        name for name in first if "patrol" in name}
+    back = acquire(compose([*SMALL, "acquire.workers=1", "acquire.bags=3"]), bags, tmp_path / "report")
+    assert back["bags_reused"] == 5 and back["bags_recorded"] == 0 and back["bags_not_in_plan"] == 3
 
 
 def test_leftover_partial_bags_are_cleaned(tmp_path: Path) -> None:

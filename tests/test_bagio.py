@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import shutil
 import time
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from pipeline import bagio, cdr, mcapscan
 from pipeline.bagio import HUMBLE, clean_partial_bags, find_bags, read_bag, read_metadata
 from pipeline.errors import BagError
-from pipeline.images import image_to_rgb, message_to_rgb, resize_to_model
+from pipeline.images import image_to_rgb, message_to_rgb, much_smaller, resize_to_model
 
 TOPICS, FRAMES = robot_names()
 
@@ -233,3 +234,46 @@ def test_resize_to_model_averages_pixels() -> None:
     assert np.all(np.abs(small.astype(int) - 128) <= 1)  # INTER_AREA: mean of each 2x2 block
     assert resize_to_model(rgb, 80, 64) is rgb
     assert math.isclose(float(small.mean()), 127.5, abs_tol=1)
+
+
+def test_a_bag_hashes_the_same_in_any_packaging(tmp_path: Path, bag: Path) -> None:
+    loose = tmp_path / "loose.mcap"
+    shutil.copy(next(bag.glob("*.mcap")), loose)
+    renamed = tmp_path / "renamed"
+    shutil.copytree(bag, renamed)
+    metadata = renamed / "metadata.yaml"
+    metadata.write_text(metadata.read_text().replace("dense", "sparse"))  # relabelled: not the messages
+    other = write_synthetic_bag(tmp_path, "other", SyntheticRun(frames=12, mount_yaw=0.3))
+    digests = {path.name: bagio.content_hash(path) for path in (bag, loose, renamed, other)}
+    assert digests[bag.name] == digests["loose.mcap"] == digests["renamed"]
+    assert digests["other"] != digests[bag.name]
+
+
+def test_a_bag_folder_without_storage_file_is_an_empty_bag(tmp_path: Path, bag: Path) -> None:
+    (tmp_path / "metadata_only").mkdir()
+    shutil.copy(bag / "metadata.yaml", tmp_path / "metadata_only")
+    with pytest.raises(BagError, match="empty bag: no storage file"):
+        bagio.content_hash(tmp_path / "metadata_only")
+
+
+def test_folders_without_any_bag_are_found_outermost_first(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "deep" / "deeper").mkdir(parents=True)
+    (tmp_path / "text_only").mkdir()
+    (tmp_path / "text_only" / "notes.txt").write_text("no bag")
+    (tmp_path / "holds_a_bag" / "nothing").mkdir(parents=True)
+    (tmp_path / "holds_a_bag" / "a.bag").write_bytes(b"x")
+    (tmp_path / ".hidden").mkdir()
+    assert bagio.find_empty_folders(tmp_path) == [
+        tmp_path / "deep", tmp_path / "empty", tmp_path / "holds_a_bag" / "nothing", tmp_path / "text_only"]
+    assert find_bags(tmp_path) == [tmp_path / "holds_a_bag" / "a.bag"]
+
+
+def test_the_recorded_image_size_is_kept_beside_the_resized_frames(tmp_path: Path) -> None:
+    small = write_synthetic_bag(tmp_path, "small", SyntheticRun(frames=3, image_size=(8, 4)))
+    contents = read_bag(small, TOPICS, FRAMES, image_size=(80, 64))
+    assert contents.camera is not None
+    assert contents.camera.images.shape == (3, 64, 80, 3)
+    assert contents.camera.recorded_size == (8, 4)
+    assert much_smaller((8, 4), (80, 64)) and much_smaller((80, 20), (80, 64))
+    assert not much_smaller((40, 32), (80, 64)) and not much_smaller((160, 128), (80, 64))

@@ -1,5 +1,11 @@
-"""The committed params.yaml is the composition of conf/, and profiles compose as documented."""
+"""The committed params.yaml is the composition of conf/, profiles compose as documented, and a wrong
+value is refused when the configuration is loaded."""
 
+import json
+import re
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -63,3 +69,110 @@ def test_params_hash_depends_only_on_named_groups() -> None:
     groups = ["seed", "world", "acquire"]
     assert config.params_hash(base, groups) == config.params_hash(other_lr, groups)
     assert config.params_hash(base, groups) != config.params_hash(other_world, groups)
+
+
+# --- validation when the configuration is loaded (issue 13.8) ---
+
+def _stage_command(*overrides: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "pipeline.train", *overrides], cwd=config.PROJECT_ROOT,
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize(("override", "shown"), [
+    ("train.lr=oops", "train.lr = 'oops'"),
+    ("train.epochs=abc", "train.epochs = 'abc'"),
+    ("train.lr=", "train.lr = ''"),
+    ("train.epochs=-1", "train.epochs = -1"),  # a negative count
+    ("controller.memory.threshold=1.5", "controller.memory.threshold = 1.5"),  # a probability > 1
+])
+def test_bad_value_on_the_command_line_is_one_line_and_exit_1(override: str, shown: str) -> None:
+    result = _stage_command(override, "train.device=cpu")
+    assert result.returncode == 1, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("train: error:") and shown in lines[0], result.stderr
+    assert "expected" in lines[0]
+
+
+def test_committed_params_yaml_validates() -> None:
+    assert config.load([]).seed == config.compose().seed
+
+
+@pytest.mark.parametrize("choice", sorted(
+    f"{path.parent.name}={path.stem}" for path in config.CONF_DIR.glob("*/*.yaml")))
+def test_every_option_of_every_group_validates(choice: str) -> None:
+    config.composed([choice])
+
+
+@pytest.mark.parametrize(("overrides", "message"), [
+    (["train.epochs=2.5"], "train.epochs = 2.5: expected an integer"),
+    (["train.augment.flip=1"], "train.augment.flip = 1: expected true or false"),
+    (["drive.families=[sparse,3]"], "drive.families[1] = 3: expected a string"),
+    (["train.lr=0"], "train.lr = 0: expected a number > 0"),
+    (["evaluate.roc_cells=[[0,-2]]"], "evaluate.roc_cells[0][1] = -2: expected an integer >= 0"),
+    (["controller=v1", "controller.max_detour_deg=wide"], "controller.max_detour_deg = 'wide'"),  # v1's key
+    (["+acquire.mixed.sparse={bags:-3}"], "acquire.mixed.sparse.bags = -3: expected a number >= 0"),
+])
+def test_wrong_type_or_range_is_a_config_error_naming_key_and_value(overrides: list[str], message: str
+                                                                   ) -> None:
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        config.load(overrides)
+
+
+def test_valid_values_of_the_right_kind_pass() -> None:
+    cfg = config.load(["train.lr=1", "+acquire.mixed.sparse={bags:150,obstacle_count:[4,6]}"])
+    assert cfg.train.lr == 1 and cfg.acquire.mixed.sparse.bags == 150
+
+
+def test_bad_params_yaml_names_the_file_key_and_value(tmp_path: Path) -> None:
+    params = tmp_path / "params.yaml"
+    params.write_text(config.PARAMS_FILE.read_text().replace("\n  lr: ", "\n  lr: oops #"))
+    with pytest.raises(ConfigError, match=re.escape(f"{params}: train.lr = 'oops': expected a number")):
+        config.load([], params_file=params)
+    params.write_text("train: {lr: [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid YAML") as error:
+        config.load([], params_file=params)
+    assert "\n" not in str(error.value)
+
+
+def test_a_key_added_to_conf_is_checked_without_a_schema_edit(tmp_path: Path) -> None:
+    conf = tmp_path / "conf"
+    shutil.copytree(config.CONF_DIR, conf)
+    with (conf / "train" / "default.yaml").open("a") as handle:
+        handle.write("\nwarmup_batches: 10\n")
+    cfg = config.compose(["train.warmup_batches=ten"], conf_dir=conf)
+    with pytest.raises(ConfigError, match=re.escape("train.warmup_batches = 'ten': expected an integer")):
+        config.validate(cfg, "test", conf_dir=conf)
+    config.validate(config.compose(["train.warmup_batches=20"], conf_dir=conf), "test", conf_dir=conf)
+
+
+def test_recomposing_params_refuses_to_write_an_invalid_one(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    params = tmp_path / "params.yaml"
+    params.write_text("seed: 1\n")
+    monkeypatch.setattr(config, "PARAMS_FILE", params)
+    with pytest.raises(SystemExit) as exited:
+        config.main(["train.lr=oops"])
+    assert exited.value.code == 1 and params.read_text() == "seed: 1\n"
+    assert "config: error:" in capsys.readouterr().err
+    config.main(["train.lr=0.0005"])
+    assert OmegaConf.load(params).train.lr == 0.0005
+
+
+def test_check_stage_writes_the_same_marker_for_any_valid_params(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    params, marker = tmp_path / "params.yaml", tmp_path / "reports" / "params" / "valid.json"
+    monkeypatch.setattr(config, "PARAMS_FILE", params)
+    monkeypatch.setattr(config, "CHECK_FILE", marker)
+    written = []
+    for lr in ("0.001", "0.0004"):
+        params.write_text(OmegaConf.to_yaml(config.compose([f"train.lr={lr}"])))
+        config.main(["check"])
+        written.append(marker.read_bytes())
+    assert written[0] == written[1] and json.loads(written[0])["valid"] is True
+    marker.unlink()
+    params.write_text(OmegaConf.to_yaml(config.compose(["train.lr=oops"])))
+    with pytest.raises(SystemExit) as exited:
+        config.main(["check"])
+    assert exited.value.code == 1 and not marker.exists()
+    err = capsys.readouterr().err
+    assert "params: error:" in err and "train.lr = 'oops'" in err

@@ -4,13 +4,16 @@ change to one re-records the bags and a change elsewhere (the drive stage's side
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
-PLUMBING = {"pipeline/cli.py", "pipeline/config.py", "pipeline/errors.py", "pipeline/progress.py",
-            "pipeline/monitor.py"}  # dvc.yaml: these change no output
+# dvc.yaml: these change no output
+PLUMBING = {"pipeline/cli.py", "pipeline/config.py", "pipeline/config_schema.py", "pipeline/errors.py",
+            "pipeline/progress.py", "pipeline/monitor.py", "pipeline/atomic.py"}
 
 
 def project_imports(module: Path, seen: set[Path] | None = None) -> set[Path]:
@@ -35,3 +38,18 @@ def test_acquire_depends_on_every_module_it_imports_and_not_on_the_drive_stage()
     assert used <= deps, f"acquire deps miss {sorted(used - deps)}"
     assert "sim" not in deps and "pipeline/drive.py" not in deps
     assert {"sim/controllers.py", "pipeline/patrol.py"} <= used  # the patrols' driver: a real dependency
+
+
+def test_the_params_check_runs_before_every_other_stage() -> None:
+    """`dvc dag` puts the `params` stage (python -m pipeline.config check) upstream of every stage, so a bad
+    `dvc exp run -S` value fails before DVC removes any output; the check itself reads all of params.yaml."""
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text(encoding="utf-8"))["stages"]
+    assert stages["params"]["cmd"] == "python -m pipeline.config check"
+    checked = {"params.yaml", "conf", "pipeline/config.py", "pipeline/config_schema.py"}
+    assert checked <= set(stages["params"]["deps"])
+    dvc = str(Path(sys.executable).parent / "dvc")
+    dot = subprocess.run([dvc, "dag", "--dot"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    edges = {tuple(part.strip().strip('"') for part in line.rstrip(";").split("->"))
+             for line in dot.splitlines() if "->" in line}
+    assert not any(target == "params" for _, target in edges)
+    assert {target for source, target in edges if source == "params"} == set(stages) - {"params"}

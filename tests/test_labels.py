@@ -41,16 +41,21 @@ def test_column_zero_is_the_leftmost_range() -> None:
     np.testing.assert_array_equal(beam_columns(angles, edges), [0, 0, 1, 1, -1, -1])
 
 
-def test_obstacle_table_ignores_nan_inf_and_readings_outside_the_sensor_range() -> None:
+def test_obstacle_table_reads_the_laser_as_rep_117_says() -> None:
+    # -inf: an obstacle closer than range_min; +inf: no return (free); NaN and readings outside
+    # [range_min, range_max] are invalid: no evidence either way (tests/test_invalid_beams.py has more).
     angles = np.radians([20.0, 10.0, -10.0, -20.0])
     edges = range_edges(math.radians(60), 2)
     ranges = np.array([
-        [0.5, np.inf, np.inf, np.inf],    # left hit
-        [np.nan, np.inf, 0.01, 12.0],     # NaN, below range_min, above range_max: no return
+        [0.5, np.inf, np.inf, np.inf],    # left hit, right free
+        [np.nan, np.inf, 0.01, 12.0],     # left half valid (free); right: below min, above max: unknown
         [2.0, 2.0, 0.9, 5.0],             # right hit, left beyond the threshold
+        [-np.inf, np.nan, np.nan, -np.inf],  # closer than range_min: obstacles, whatever else reads
     ], dtype=np.float32)
-    table = obstacle_table(ranges, angles, edges, threshold=1.0, range_min=0.05, range_max=10.0)
-    np.testing.assert_array_equal(table, [[1, 0], [0, 0], [0, 1]])
+    table = obstacle_table(ranges, angles, edges, threshold=1.0, range_min=0.05, range_max=10.0,
+                           min_valid_fraction=0.5)
+    np.testing.assert_array_equal(table.obstacle, [[1, 0], [0, 0], [0, 1], [1, 1]])
+    np.testing.assert_array_equal(table.known, [[True, True], [True, False], [True, True], [True, True]])
 
 
 def test_match_copes_with_reversing_odometry() -> None:
@@ -119,7 +124,8 @@ def test_labels_and_mask_of_a_bag_equal_the_hand_computation(tmp_path: Path) -> 
     settings = ExtractSettings(
         topics=topics, frames=frames, distances=label_distances(1.0, 3),
         edges=range_edges(math.radians(60), 2),
-        threshold=1.0, tolerances=TOLERANCES, sync_tolerance=0.02, image_size=(80, 64),
+        threshold=1.0, min_valid_beam_fraction=0.5, tolerances=TOLERANCES, sync_tolerance=0.02,
+        image_size=(80, 64),
         default_mount_yaw=0.0,  # the bag's /tf_static (0.3 rad) must win, or the wall shifts right
     )
     labelled = label_bag(read_bag(bag, topics, frames, image_size=(80, 64)), settings)

@@ -72,8 +72,9 @@ def test_a_patrol_bag_labels_every_frame_at_its_own_position(tmp_path: Path) -> 
     assert run.mask[:, 0].all()
     scans = contents.scans
     own = obstacle_table(scans.ranges, scans.beam_angles(run.mount_yaw), settings.edges, settings.threshold,
-                         scans.range_min, scans.range_max)
-    np.testing.assert_array_equal(run.labels[:, 0], own)
+                         scans.range_min, scans.range_max, settings.min_valid_beam_fraction)
+    assert own.invalid == {"nan": 0, "below_min": 0, "above_max": 0} and own.known.all()  # the sim's laser
+    np.testing.assert_array_equal(run.labels[:, 0], own.obstacle)
     # Straight stretches label the rows ahead; turns in place leave the far rows unknown.
     known = run.mask[:, :, 0].mean(axis=0)
     assert known[1] > 0.2 and known[-1] < known[1]

@@ -233,7 +233,7 @@ def test_underfitting() -> None:
 
 def test_monitor_run_on_a_healthy_fixture_finds_nothing(cfg: DictConfig, tmp_path: Path) -> None:
     monitoring = monitor_run(RunOutputs(write_reports(tmp_path)), cfg.report.checks)
-    assert monitoring.findings == [] and monitoring.skipped == [] and len(monitoring.ran) == 9
+    assert monitoring.findings == [] and monitoring.skipped == [] and len(monitoring.ran) == 10
 
 
 # --- experiment comparison ---
