@@ -24,6 +24,8 @@ from pipeline.acquire import acquire
 from pipeline.config import PROJECT_ROOT, compose
 from pipeline.errors import ConfigError
 
+pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
+
 # Eight one-bag worlds of short runs: a couple of seconds, long enough to be killed midway.
 EIGHT = ["profile=tiny", "acquire.bags=8", "acquire.bags_per_world=1", "acquire.heldout.bags=0",
          "acquire.patrol.loops=0", "acquire.recording_distance=1.0"]

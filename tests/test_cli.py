@@ -13,6 +13,8 @@ from omegaconf import DictConfig
 from pipeline.cli import run_stage
 from pipeline.errors import InputFileError, MissingTopicError
 
+pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
+
 Capture = pytest.CaptureFixture[str]
 
 

@@ -85,6 +85,7 @@ def _stage_command(*overrides: str) -> subprocess.CompletedProcess[str]:
     ("train.epochs=-1", "train.epochs = -1"),  # a negative count
     ("controller.memory.threshold=1.5", "controller.memory.threshold = 1.5"),  # a probability > 1
 ])
+@pytest.mark.faults
 def test_bad_value_on_the_command_line_is_one_line_and_exit_1(override: str, shown: str) -> None:
     result = _stage_command(override, "train.device=cpu")
     assert result.returncode == 1, result.stderr
@@ -112,6 +113,7 @@ def test_every_option_of_every_group_validates(choice: str) -> None:
     (["controller=v1", "controller.max_detour_deg=wide"], "controller.max_detour_deg = 'wide'"),  # v1's key
     (["+acquire.mixed.sparse={bags:-3}"], "acquire.mixed.sparse.bags = -3: expected a number >= 0"),
 ])
+@pytest.mark.faults
 def test_wrong_type_or_range_is_a_config_error_naming_key_and_value(overrides: list[str], message: str
                                                                    ) -> None:
     with pytest.raises(ConfigError, match=re.escape(message)):
@@ -123,6 +125,7 @@ def test_valid_values_of_the_right_kind_pass() -> None:
     assert cfg.train.lr == 1 and cfg.acquire.mixed.sparse.bags == 150
 
 
+@pytest.mark.faults
 def test_bad_params_yaml_names_the_file_key_and_value(tmp_path: Path) -> None:
     params = tmp_path / "params.yaml"
     params.write_text(config.PARAMS_FILE.read_text().replace("\n  lr: ", "\n  lr: oops #"))
@@ -145,6 +148,7 @@ def test_a_key_added_to_conf_is_checked_without_a_schema_edit(tmp_path: Path) ->
     config.validate(config.compose(["train.warmup_batches=20"], conf_dir=conf), "test", conf_dir=conf)
 
 
+@pytest.mark.faults
 def test_recomposing_params_refuses_to_write_an_invalid_one(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     params = tmp_path / "params.yaml"

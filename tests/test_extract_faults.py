@@ -25,6 +25,8 @@ from pipeline.errors import InputFileError
 from pipeline.extract import _preview_counts, read_manifest, run
 from pipeline.monitor import write_json
 
+pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
+
 REPO = Path(__file__).resolve().parents[1]
 TOPICS, _ = robot_names()
 

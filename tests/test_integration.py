@@ -89,12 +89,14 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> TinyRun:
     return TinyRun(repo, single, bad, before, after)
 
 
+@pytest.mark.faults
 def test_one_stage_runs_through_dvc_exp_in_a_fresh_clone(tiny_run: TinyRun) -> None:
     out = tiny_run.single_stage.stdout
     assert "Running stage 'acquire'" in out and "Running stage 'extract'" not in out, out
     assert out.index("Running stage 'params'") < out.index("Running stage 'acquire'"), out
 
 
+@pytest.mark.faults
 def test_bad_value_fails_in_the_params_stage_and_keeps_every_output(tiny_run: TinyRun) -> None:
     failed = tiny_run.bad_value
     errors = [line for line in failed.stderr.splitlines() if line.startswith("params: error:")]

@@ -31,6 +31,8 @@ from pipeline.labels import classify_beams, obstacle_table, range_edges
 from pipeline.report_inputs import RunOutputs
 from pipeline.report_monitoring import invalid_beams, monitor_run
 
+pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
+
 GRID = ("extract.positions=3", "extract.distance=1.0", "extract.ranges=2", "extract.span_deg=60",
         "extract.threshold=1.0", "extract.tolerance.forward=0.03", "extract.sync_tolerance_s=0.02",
         "extract.min_valid_beam_fraction=0.5", "extract.preview_frames=2")

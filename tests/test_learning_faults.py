@@ -20,6 +20,8 @@ from datasetfactory import write_synthetic_dataset
 from pipeline.errors import SchemaError
 from pipeline.model_io import EXPORT_FILE, MODEL_FILE, load_model
 
+pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
+
 TINY_TRAIN = ["profile=tiny", "train.device=cpu", "train.threads=1"]
 
 
