@@ -6,12 +6,13 @@ stages:
   # so that a bad `dvc exp run -S` value fails here, before DVC removes any stage's outputs. Its
   # output is the same for every valid params.yaml: depending on it re-runs no stage by itself.
   params:
-    cmd: python -m pipeline.config check
+    cmd: python -m pipeline.params check
     deps:
       - params.yaml
       - conf
-      - pipeline/config.py
-      - pipeline/config_schema.py
+      - pipeline/params.py
+      - pipeline/runtime/config.py
+      - pipeline/runtime/config_schema.py
     outs:
       - reports/params/valid.json:
           persist: true   # a refused params.yaml leaves the marker (and so every stage) as it was
@@ -20,21 +21,21 @@ stages:
     deps:
       - reports/params/valid.json
       - pipeline/acquire.py
-      - pipeline/patrol.py
-      - pipeline/recording.py
-      - pipeline/oracle.py
-      - pipeline/labels.py
-      - pipeline/bagio.py
-      - pipeline/cdr.py
-      - pipeline/mcapscan.py
-      - pipeline/images.py
+      - pipeline/acquisition/patrol.py
+      - pipeline/acquisition/recording.py
+      - pipeline/labelling/oracle.py
+      - pipeline/labelling/labels.py
+      - pipeline/bags/bagio.py
+      - pipeline/bags/cdr.py
+      - pipeline/bags/mcapscan.py
+      - pipeline/bags/images.py
       # the simulator side the recordings come from: the straight runs, and the patrols' loops and driver
-      - sim/acquisition.py
-      - sim/patrol.py
-      - sim/episode.py
-      - sim/scenarios.py
-      - sim/controllers.py
-      - sim/occupancy.py
+      - sim/rollout/acquisition.py
+      - sim/rollout/patrol.py
+      - sim/rollout/episode.py
+      - sim/rollout/scenarios.py
+      - sim/control/controllers.py
+      - sim/control/occupancy.py
       - sim/bullet.py
       - sim/geometry.py
       - sim/params.py
@@ -66,14 +67,14 @@ stages:
       - reports/params/valid.json
       - data/bags
       - pipeline/extract.py
-      - pipeline/labels.py
-      - pipeline/sync.py
-      - pipeline/bagio.py
-      - pipeline/cdr.py
-      - pipeline/mcapscan.py
-      - pipeline/images.py
-      - pipeline/preview.py
-      - pipeline/dataset.py
+      - pipeline/labelling/labels.py
+      - pipeline/labelling/sync.py
+      - pipeline/bags/bagio.py
+      - pipeline/bags/cdr.py
+      - pipeline/bags/mcapscan.py
+      - pipeline/bags/images.py
+      - pipeline/dataset/preview.py
+      - pipeline/dataset/schema.py
     params:
       - seed
       - robot
@@ -88,15 +89,15 @@ stages:
       - reports/params/valid.json
       - data/dataset.h5
       - pipeline/train.py
-      - pipeline/training.py
-      - pipeline/frames.py
-      - pipeline/models.py
-      - pipeline/model_io.py
-      - pipeline/losses.py
-      - pipeline/augment.py
-      - pipeline/lr_range.py
-      - pipeline/auc.py
-      - pipeline/dataset.py
+      - pipeline/learning/training.py
+      - pipeline/learning/frames.py
+      - pipeline/learning/models.py
+      - pipeline/learning/model_io.py
+      - pipeline/learning/losses.py
+      - pipeline/learning/augment.py
+      - pipeline/learning/lr_range.py
+      - pipeline/evaluation/auc.py
+      - pipeline/dataset/schema.py
     params:
       - seed
       - model
@@ -111,11 +112,11 @@ stages:
       - data/dataset.h5
       - data/model
       - pipeline/evaluate.py
-      - pipeline/evaluate_figures.py
-      - pipeline/auc.py
-      - pipeline/model_io.py
-      - pipeline/models.py
-      - pipeline/dataset.py
+      - pipeline/evaluation/figures.py
+      - pipeline/evaluation/auc.py
+      - pipeline/learning/model_io.py
+      - pipeline/learning/models.py
+      - pipeline/dataset/schema.py
     params:
       - seed
       - evaluate
@@ -128,13 +129,13 @@ stages:
       - data/model
       - data/bags
       - pipeline/drive.py
-      - pipeline/oracle.py
-      - pipeline/prototype.py
-      - pipeline/video.py
-      - pipeline/labels.py
-      - pipeline/model_io.py
-      - pipeline/bagio.py
-      - pipeline/images.py
+      - pipeline/labelling/oracle.py
+      - pipeline/driving/prototype.py
+      - pipeline/driving/video.py
+      - pipeline/labelling/labels.py
+      - pipeline/learning/model_io.py
+      - pipeline/bags/bagio.py
+      - pipeline/bags/images.py
       - sim
     params:
       - seed
@@ -155,12 +156,12 @@ stages:
       - reports/evaluate
       - reports/drive
       - pipeline/report.py
-      - pipeline/report_sections.py
-      - pipeline/report_inputs.py
-      - pipeline/report_document.py
-      - pipeline/report_markdown.py
-      - pipeline/report_latex.py
-      - pipeline/report_monitoring.py
+      - pipeline/reporting/sections.py
+      - pipeline/reporting/inputs.py
+      - pipeline/reporting/document.py
+      - pipeline/reporting/markdown.py
+      - pipeline/reporting/latex.py
+      - pipeline/reporting/monitoring.py
     params:
       - params.yaml:   # the report prints every parameter
     outs:

@@ -2,7 +2,7 @@
 
 Work is planned as worlds of `bags_per_world` recordings each, every world seeded from the run's
 seed, its family and its index, so the set of bags does not depend on how many workers share them.
-`acquire.patrol` adds whole waypoint loops driven on the laser (pipeline/patrol.py), one bag each.
+`acquire.patrol` adds whole waypoint loops driven on the laser (pipeline/acquisition/patrol.py), one bag each.
 Bags already recorded with the same recording parameters are reused (thesis 4.4.5 "reuse files"):
 `manifest.json` is rewritten as each world finishes, so a killed run resumes where it stopped. Finished
 bags the plan does not name (other parameters, or beyond smaller counts) are kept, never deleted, and
@@ -27,14 +27,14 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline import bagio
-from pipeline.cli import run_stage
-from pipeline.config import params_hash
-from pipeline.errors import ConfigError, SimulationError
-from pipeline.monitor import StageMonitor, write_json
-from pipeline.patrol import PatrolJob, plan_patrols, record_patrol_job
-from pipeline.progress import bar
-from pipeline.recording import count, naming_file, save_recording, sensor_costs
+from pipeline.acquisition.patrol import PatrolJob, plan_patrols, record_patrol_job
+from pipeline.acquisition.recording import count, naming_file, save_recording, sensor_costs
+from pipeline.bags import bagio
+from pipeline.runtime.cli import run_stage
+from pipeline.runtime.config import params_hash
+from pipeline.runtime.errors import ConfigError, SimulationError
+from pipeline.runtime.monitor import StageMonitor, write_json
+from pipeline.runtime.progress import bar
 from sim.params import ACQUISITION_BEHAVIOUR, FAMILIES, AcquisitionParams, RobotParams, WorldSpec
 
 BAGS_DIR = Path("data/bags")
@@ -123,7 +123,7 @@ def plan(cfg: DictConfig) -> list[Job]:
 def check_counts(cfg: DictConfig) -> None:
     """The counts that size the plan of straight runs (`plan_patrols` checks the loops): one ConfigError
     naming the key before anything on disk is touched, also where the config was not loaded through
-    `pipeline.config.load`'s schema (a direct call, the `+acquire.mixed.<family>` keys)."""
+    `pipeline.runtime.config.load`'s schema (a direct call, the `+acquire.mixed.<family>` keys)."""
     count(cfg, "acquire.bags")
     count(cfg, "acquire.bags_per_world", minimum=1)
     count(cfg, "acquire.workers")
@@ -140,7 +140,7 @@ def record_world(job: WorldJob, out_dir: Path,
     Returns their manifest entries and the world's (render, scan) cost in seconds, the yardstick
     of the stage's frame rate.
     """
-    from sim.acquisition import record
+    from sim.rollout.acquisition import record
     from sim.simulator import Simulator
 
     robot = RobotParams.from_dict(job.robot)

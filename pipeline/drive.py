@@ -21,21 +21,21 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline import prototype
-from pipeline.atomic import atomic_path
-from pipeline.bagio import FrameNames, TopicNames, find_bags
-from pipeline.cli import run_stage
-from pipeline.errors import ConfigError, InputFileError
-from pipeline.images import resize_to_model
-from pipeline.model_io import ExportedModel, load_export
-from pipeline.monitor import StageMonitor, write_json
-from pipeline.oracle import GridGeometry
-from pipeline.progress import progress
-from pipeline.video import write_bag_video, write_drive_video
-from sim.controllers import Controller
-from sim.episode import EpisodeResult, Limits, run_episode
+from pipeline.bags.bagio import FrameNames, TopicNames, find_bags
+from pipeline.bags.images import resize_to_model
+from pipeline.driving import prototype
+from pipeline.driving.video import write_bag_video, write_drive_video
+from pipeline.labelling.oracle import GridGeometry
+from pipeline.learning.model_io import ExportedModel, load_export
+from pipeline.runtime.atomic import atomic_path
+from pipeline.runtime.cli import run_stage
+from pipeline.runtime.errors import ConfigError, InputFileError
+from pipeline.runtime.monitor import StageMonitor, write_json
+from pipeline.runtime.progress import progress
+from sim.control.controllers import Controller
 from sim.params import FAMILIES, RobotParams, WorldSpec
-from sim.scenarios import LoopParams, Scenario, make_scenario
+from sim.rollout.episode import EpisodeResult, Limits, run_episode
+from sim.rollout.scenarios import LoopParams, Scenario, make_scenario
 from sim.simulator import Simulator
 
 ARMS = ("camera", "oracle", "blind")  # the model; the laser grid (upper bound); no sensor (lower bound)

@@ -14,13 +14,13 @@ import torch
 from omegaconf import DictConfig
 from sklearn.metrics import roc_curve
 
-from pipeline.auc import AUCSummary, CellAUC, bootstrap_auc, cell_auc, summarize
-from pipeline.cli import run_stage
-from pipeline.dataset import Dataset, read_dataset
-from pipeline.errors import ConfigError, NoUsableInputError, SchemaError
-from pipeline.evaluate_figures import plot_auc_heatmaps, plot_predictions, plot_roc
-from pipeline.model_io import EXPORT_FILE, ExportedModel, load_export
-from pipeline.monitor import StageMonitor, write_json
+from pipeline.dataset.schema import Dataset, read_dataset
+from pipeline.evaluation.auc import AUCSummary, CellAUC, bootstrap_auc, cell_auc, summarize
+from pipeline.evaluation.figures import plot_auc_heatmaps, plot_predictions, plot_roc
+from pipeline.learning.model_io import EXPORT_FILE, ExportedModel, load_export
+from pipeline.runtime.cli import run_stage
+from pipeline.runtime.errors import ConfigError, NoUsableInputError, SchemaError
+from pipeline.runtime.monitor import StageMonitor, write_json
 
 SPLIT_NAMES = {"val": "val", "test": "test_unknown"}  # dataset split -> name in metrics and figures
 ROC_GRID = np.linspace(0.0, 1.0, 101)                 # common FPR axis of roc.csv, one TPR column per cell

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline.bagio import (
+from pipeline.bags.bagio import (
     MANIFEST,
     PARTIAL_SUFFIX,
     BagContents,
@@ -28,12 +28,10 @@ from pipeline.bagio import (
     find_empty_folders,
     read_bag,
 )
-from pipeline.cli import run_stage
-from pipeline.config import params_hash
-from pipeline.dataset import DatasetMeta, DatasetWriter
-from pipeline.errors import BagError, ConfigError, InputFileError, NoUsableInputError
-from pipeline.images import much_smaller
-from pipeline.labels import (
+from pipeline.bags.images import much_smaller
+from pipeline.dataset.preview import write_preview
+from pipeline.dataset.schema import DatasetMeta, DatasetWriter
+from pipeline.labelling.labels import (
     INVALID_KINDS,
     Tolerances,
     forward_progress,
@@ -44,10 +42,12 @@ from pipeline.labels import (
     range_edges,
     within_recording,
 )
-from pipeline.monitor import StageMonitor, write_json
-from pipeline.preview import write_preview
-from pipeline.progress import bar
-from pipeline.sync import time_table
+from pipeline.labelling.sync import time_table
+from pipeline.runtime.cli import run_stage
+from pipeline.runtime.config import params_hash
+from pipeline.runtime.errors import BagError, ConfigError, InputFileError, NoUsableInputError
+from pipeline.runtime.monitor import StageMonitor, write_json
+from pipeline.runtime.progress import bar
 
 DATASET_PATH = Path("data/dataset.h5")
 REPORT_DIR = Path("reports/extract")

@@ -14,15 +14,13 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline import config, report_compare
-from pipeline.atomic import atomic_write_text
-from pipeline.cli import run_stage
-from pipeline.report_document import Document
-from pipeline.report_inputs import RunOutputs
-from pipeline.report_latex import render_latex
-from pipeline.report_markdown import render_markdown
-from pipeline.report_monitoring import monitor_run
-from pipeline.report_sections import (
+from pipeline.reporting import compare as comparison
+from pipeline.reporting.document import Document
+from pipeline.reporting.inputs import RunOutputs
+from pipeline.reporting.latex import render_latex
+from pipeline.reporting.markdown import render_markdown
+from pipeline.reporting.monitoring import monitor_run
+from pipeline.reporting.sections import (
     controller_section,
     dataset_section,
     evaluation_section,
@@ -33,6 +31,9 @@ from pipeline.report_sections import (
     timings_section,
     training_section,
 )
+from pipeline.runtime import config
+from pipeline.runtime.atomic import atomic_write_text
+from pipeline.runtime.cli import run_stage
 
 REPORTS_DIR = config.PROJECT_ROOT / "reports"
 
@@ -43,7 +44,7 @@ def run(cfg: DictConfig) -> None:
 
 
 def compare(cfg: DictConfig) -> None:
-    document = report_compare.comparison_document(report_compare.dvc_exp_show(config.PROJECT_ROOT), cfg)
+    document = comparison.comparison_document(comparison.dvc_exp_show(config.PROJECT_ROOT), cfg)
     for path in write_document(document, REPORTS_DIR, "compare"):
         print(f"wrote {path}")
 

@@ -12,18 +12,18 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline.augment import Augmentation
-from pipeline.cli import run_stage
-from pipeline.dataset import DatasetMeta, read_dataset
-from pipeline.errors import ConfigError, NoUsableInputError
-from pipeline.frames import Frames, channel_stats, check_fits_in_memory
-from pipeline.losses import LOSSES
-from pipeline.lr_range import LRRange, lr_range_test
-from pipeline.model_io import EXPORT_FILE, MODEL_FILE, TrainedModel, export_torchscript, save_model
-from pipeline.models import build_model
-from pipeline.monitor import StageMonitor, write_json
-from pipeline.progress import bar
-from pipeline.training import SCHEDULES, SELECTIONS, EpochRecord, FitResult, FitSettings, fit
+from pipeline.dataset.schema import DatasetMeta, read_dataset
+from pipeline.learning.augment import Augmentation
+from pipeline.learning.frames import Frames, channel_stats, check_fits_in_memory
+from pipeline.learning.losses import LOSSES
+from pipeline.learning.lr_range import LRRange, lr_range_test
+from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, TrainedModel, export_torchscript, save_model
+from pipeline.learning.models import build_model
+from pipeline.learning.training import SCHEDULES, SELECTIONS, EpochRecord, FitResult, FitSettings, fit
+from pipeline.runtime.cli import run_stage
+from pipeline.runtime.errors import ConfigError, NoUsableInputError
+from pipeline.runtime.monitor import StageMonitor, write_json
+from pipeline.runtime.progress import bar
 
 
 def resolve_device(name: str) -> torch.device:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from pipeline.bagio import FrameNames, TopicNames, write_bag
+from pipeline.bags.bagio import FrameNames, TopicNames, write_bag
 from sim.types import CameraFrame, LaserScanData, OdometryData, Pose2D
 
 ROBOT_CONF = Path(__file__).resolve().parents[1] / "conf" / "robot"

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.dataset import DatasetMeta, write_dataset
+from pipeline.dataset.schema import DatasetMeta, write_dataset
 
 BAG_SPLITS = ["train", "train", "train", "train", "val", "test"]
 BAG_FAMILIES = ["dense", "dense", "dense", "dense", "dense", "unknown"]

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import bagio
 from pipeline.acquire import acquire, plan, world_seed
-from pipeline.config import compose
-from pipeline.errors import ConfigError
+from pipeline.bags import bagio
+from pipeline.runtime.config import compose
+from pipeline.runtime.errors import ConfigError
 
 SMALL = ["profile=tiny", "acquire.bags=2", "acquire.bags_per_world=1", "acquire.heldout.bags=1",
          "acquire.recording_distance=1.0"]

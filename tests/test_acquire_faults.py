@@ -19,10 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import bagio
 from pipeline.acquire import acquire
-from pipeline.config import PROJECT_ROOT, compose
-from pipeline.errors import ConfigError
+from pipeline.bags import bagio
+from pipeline.runtime.config import PROJECT_ROOT, compose
+from pipeline.runtime.errors import ConfigError
 
 pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
 

@@ -18,10 +18,10 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
-from pipeline import bagio, cdr, mcapscan
-from pipeline.bagio import HUMBLE, clean_partial_bags, find_bags, read_bag, read_metadata
-from pipeline.errors import BagError
-from pipeline.images import image_to_rgb, message_to_rgb, much_smaller, resize_to_model
+from pipeline.bags import bagio, cdr, mcapscan
+from pipeline.bags.bagio import HUMBLE, clean_partial_bags, find_bags, read_bag, read_metadata
+from pipeline.bags.images import image_to_rgb, message_to_rgb, much_smaller, resize_to_model
+from pipeline.runtime.errors import BagError
 
 TOPICS, FRAMES = robot_names()
 

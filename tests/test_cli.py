@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from omegaconf import DictConfig
 
-from pipeline.cli import run_stage
-from pipeline.errors import InputFileError, MissingTopicError
+from pipeline.runtime.cli import run_stage
+from pipeline.runtime.errors import InputFileError, MissingTopicError
 
 pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
 

@@ -11,14 +11,15 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from pipeline import config
-from pipeline.errors import ConfigError
+from pipeline import params as params_stage
+from pipeline.runtime import config
+from pipeline.runtime.errors import ConfigError
 
 
 def test_committed_params_equal_composition_of_conf() -> None:
     committed = OmegaConf.to_container(OmegaConf.load(config.PARAMS_FILE))
     composed = OmegaConf.to_container(config.compose())
-    assert committed == composed, "params.yaml drifted from conf/: run `python -m pipeline.config`"
+    assert committed == composed, "params.yaml drifted from conf/: run `python -m pipeline.params`"
 
 
 @pytest.mark.parametrize("profile", ["tiny", "default", "thesis"])
@@ -155,10 +156,10 @@ def test_recomposing_params_refuses_to_write_an_invalid_one(
     params.write_text("seed: 1\n")
     monkeypatch.setattr(config, "PARAMS_FILE", params)
     with pytest.raises(SystemExit) as exited:
-        config.main(["train.lr=oops"])
+        params_stage.main(["train.lr=oops"])
     assert exited.value.code == 1 and params.read_text() == "seed: 1\n"
-    assert "config: error:" in capsys.readouterr().err
-    config.main(["train.lr=0.0005"])
+    assert "params: error:" in capsys.readouterr().err
+    params_stage.main(["train.lr=0.0005"])
     assert OmegaConf.load(params).train.lr == 0.0005
 
 
@@ -170,13 +171,13 @@ def test_check_stage_writes_the_same_marker_for_any_valid_params(
     written = []
     for lr in ("0.001", "0.0004"):
         params.write_text(OmegaConf.to_yaml(config.compose([f"train.lr={lr}"])))
-        config.main(["check"])
+        params_stage.main(["check"])
         written.append(marker.read_bytes())
     assert written[0] == written[1] and json.loads(written[0])["valid"] is True
     marker.unlink()
     params.write_text(OmegaConf.to_yaml(config.compose(["train.lr=oops"])))
     with pytest.raises(SystemExit) as exited:
-        config.main(["check"])
+        params_stage.main(["check"])
     assert exited.value.code == 1 and not marker.exists()
     err = capsys.readouterr().err
     assert "params: error:" in err and "train.lr = 'oops'" in err

@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.config import compose
-from pipeline.labels import label_distances, range_edges
-from pipeline.oracle import laser_grid
-from sim.controllers import (
+from pipeline.labelling.labels import label_distances, range_edges
+from pipeline.labelling.oracle import laser_grid
+from pipeline.runtime.config import compose
+from sim.control.controllers import (
     Blind,
     Greenlight,
     Motion,
@@ -27,7 +27,7 @@ from sim.controllers import (
     polar_goal,
     zone_columns,
 )
-from sim.occupancy import GridLayout, OccupancyMap
+from sim.control.occupancy import GridLayout, OccupancyMap
 from sim.types import LaserScanData, Pose2D
 
 P, R = 16, 5

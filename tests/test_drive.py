@@ -14,16 +14,18 @@ import torch
 from bagfactory import write_synthetic_bag
 from omegaconf import DictConfig
 
-from pipeline import config, drive, prototype
-from pipeline.labels import label_distances, range_edges
-from pipeline.model_io import TrainedModel, export_torchscript, load_export
-from pipeline.models import build_model
-from pipeline.oracle import laser_grid
-from pipeline.video import heatmap
-from sim.controllers import Controller, GridLayout, make_controller
-from sim.episode import Limits, run_episode
+from pipeline import drive
+from pipeline.driving import prototype
+from pipeline.driving.video import heatmap
+from pipeline.labelling.labels import label_distances, range_edges
+from pipeline.labelling.oracle import laser_grid
+from pipeline.learning.model_io import TrainedModel, export_torchscript, load_export
+from pipeline.learning.models import build_model
+from pipeline.runtime import config
+from sim.control.controllers import Controller, GridLayout, make_controller
 from sim.params import FAMILIES, RobotParams, WorldSpec
-from sim.scenarios import LoopParams, footprints_of, legs, make_scenario, segment_clearance
+from sim.rollout.episode import Limits, run_episode
+from sim.rollout.scenarios import LoopParams, footprints_of, legs, make_scenario, segment_clearance
 from sim.simulator import Simulator
 from sim.types import LaserScanData, Pose2D
 

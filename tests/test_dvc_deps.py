@@ -12,8 +12,8 @@ import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 # dvc.yaml: these change no output
-PLUMBING = {"pipeline/cli.py", "pipeline/config.py", "pipeline/config_schema.py", "pipeline/errors.py",
-            "pipeline/progress.py", "pipeline/monitor.py", "pipeline/atomic.py"}
+PLUMBING = {f"pipeline/runtime/{name}.py" for name in
+            ("cli", "config", "config_schema", "errors", "progress", "monitor", "atomic")}
 
 
 def project_imports(module: Path, seen: set[Path] | None = None) -> set[Path]:
@@ -37,15 +37,17 @@ def test_acquire_depends_on_every_module_it_imports_and_not_on_the_drive_stage()
     used -= PLUMBING
     assert used <= deps, f"acquire deps miss {sorted(used - deps)}"
     assert "sim" not in deps and "pipeline/drive.py" not in deps
-    assert {"sim/controllers.py", "pipeline/patrol.py"} <= used  # the patrols' driver: a real dependency
+    # the patrols' driver: a real dependency
+    assert {"sim/control/controllers.py", "pipeline/acquisition/patrol.py"} <= used
 
 
 def test_the_params_check_runs_before_every_other_stage() -> None:
-    """`dvc dag` puts the `params` stage (python -m pipeline.config check) upstream of every stage, so a bad
+    """`dvc dag` puts the `params` stage (python -m pipeline.params check) upstream of every stage, so a bad
     `dvc exp run -S` value fails before DVC removes any output; the check itself reads all of params.yaml."""
     stages = yaml.safe_load((ROOT / "dvc.yaml").read_text(encoding="utf-8"))["stages"]
-    assert stages["params"]["cmd"] == "python -m pipeline.config check"
-    checked = {"params.yaml", "conf", "pipeline/config.py", "pipeline/config_schema.py"}
+    assert stages["params"]["cmd"] == "python -m pipeline.params check"
+    checked = {"params.yaml", "conf", "pipeline/params.py", "pipeline/runtime/config.py",
+               "pipeline/runtime/config_schema.py"}
     assert checked <= set(stages["params"]["deps"])
     dvc = str(Path(sys.executable).parent / "dvc")
     dot = subprocess.run([dvc, "dag", "--dot"], cwd=ROOT, capture_output=True, text=True, check=True).stdout

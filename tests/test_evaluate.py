@@ -15,7 +15,7 @@ from sklearn.metrics import roc_auc_score
 from test_train import tiny_cfg
 
 from pipeline import evaluate, train
-from pipeline.auc import bootstrap_auc, cell_auc, summarize, weighted_auc
+from pipeline.evaluation.auc import bootstrap_auc, cell_auc, summarize, weighted_auc
 
 
 def test_cell_auc_equals_sklearn_and_is_nan_for_single_class_cells() -> None:

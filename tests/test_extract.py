@@ -13,11 +13,11 @@ import pytest
 from bagfactory import SyntheticRun, robot_names, write_synthetic_bag
 from omegaconf import DictConfig
 
-from pipeline import config
-from pipeline.bagio import PARTIAL_SUFFIX, TopicNames, write_bag
-from pipeline.dataset import read_dataset
-from pipeline.errors import ConfigError, NoUsableInputError, SchemaError
+from pipeline.bags.bagio import PARTIAL_SUFFIX, TopicNames, write_bag
+from pipeline.dataset.schema import read_dataset
 from pipeline.extract import assign_splits, run
+from pipeline.runtime import config
+from pipeline.runtime.errors import ConfigError, NoUsableInputError, SchemaError
 
 TOPICS, FRAMES = robot_names()
 

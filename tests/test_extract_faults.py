@@ -18,12 +18,12 @@ import numpy as np
 import pytest
 from bagfactory import SyntheticRun, robot_names, write_synthetic_bag
 
-from pipeline import config
-from pipeline.atomic import remove_stale_temps, temp_path
-from pipeline.dataset import DatasetWriter, read_dataset
-from pipeline.errors import InputFileError
+from pipeline.dataset.schema import DatasetWriter, read_dataset
 from pipeline.extract import _preview_counts, read_manifest, run
-from pipeline.monitor import write_json
+from pipeline.runtime import config
+from pipeline.runtime.atomic import remove_stale_temps, temp_path
+from pipeline.runtime.errors import InputFileError
+from pipeline.runtime.monitor import write_json
 
 pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
 

@@ -85,7 +85,7 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> TinyRun:
     bad = _run(["dvc", "exp", "run", "-S", "profile=tiny", "-S", "train.lr=oops"], repo, env, ok=False)
     after = _outputs(repo)
     # a failed `dvc exp run` leaves its values in params.yaml: restore them as the README says
-    _run([sys.executable, "-m", "pipeline.config", "profile=tiny"], repo, env)
+    _run([sys.executable, "-m", "pipeline.params", "profile=tiny"], repo, env)
     return TinyRun(repo, single, bad, before, after)
 
 
@@ -122,7 +122,7 @@ def test_params_yaml_was_composed_with_the_tiny_profile(tiny_run: TinyRun) -> No
 
 
 def test_stage_outputs_are_the_contracts(tiny_run: TinyRun) -> None:
-    from pipeline.dataset import read_dataset
+    from pipeline.dataset.schema import read_dataset
 
     repo = tiny_run.repo
     manifest = json.loads((repo / "data" / "bags" / "manifest.json").read_text())

@@ -23,13 +23,13 @@ import pytest
 from bagfactory import SyntheticRun, Wall, scan_ranges, write_synthetic_bag
 from reportfixtures import write_reports
 
-from pipeline import config
-from pipeline.dataset import Dataset, read_dataset
-from pipeline.errors import ConfigError
+from pipeline.dataset.schema import Dataset, read_dataset
 from pipeline.extract import ExtractSettings, run
-from pipeline.labels import classify_beams, obstacle_table, range_edges
-from pipeline.report_inputs import RunOutputs
-from pipeline.report_monitoring import invalid_beams, monitor_run
+from pipeline.labelling.labels import classify_beams, obstacle_table, range_edges
+from pipeline.reporting.inputs import RunOutputs
+from pipeline.reporting.monitoring import invalid_beams, monitor_run
+from pipeline.runtime import config
+from pipeline.runtime.errors import ConfigError
 
 pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
 

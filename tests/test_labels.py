@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from bagfactory import SyntheticRun, Wall, robot_names, write_synthetic_bag
 
-from pipeline.bagio import read_bag
+from pipeline.bags.bagio import read_bag
 from pipeline.extract import ExtractSettings, label_bag
-from pipeline.labels import (
+from pipeline.labelling.labels import (
     Tolerances,
     beam_columns,
     forward_progress,

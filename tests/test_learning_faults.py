@@ -17,8 +17,8 @@ import pytest
 import torch
 from datasetfactory import write_synthetic_dataset
 
-from pipeline.errors import SchemaError
-from pipeline.model_io import EXPORT_FILE, MODEL_FILE, load_model
+from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, load_model
+from pipeline.runtime.errors import SchemaError
 
 pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
 

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from pipeline.errors import SchemaError
-from pipeline.model_io import (
+from pipeline.learning.model_io import (
     MODEL_SCHEMA_VERSION,
     TrainedModel,
     export_torchscript,
@@ -17,7 +16,8 @@ from pipeline.model_io import (
     load_model,
     save_model,
 )
-from pipeline.models import build_model, to_chw_float
+from pipeline.learning.models import build_model, to_chw_float
+from pipeline.runtime.errors import SchemaError
 
 MODEL_CFG = {"name": "lenet", "conv_channels": [4, 8], "kernel_size": 3, "dense_units": [16], "dropout": 0.2}
 

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.config import compose
-from pipeline.labels import label_distances, range_edges
-from sim.controllers import Motion, VersionThree, make_controller, make_memory
-from sim.occupancy import GridLayout, MapParams, OccupancyMap
+from pipeline.labelling.labels import label_distances, range_edges
+from pipeline.runtime.config import compose
+from sim.control.controllers import Motion, VersionThree, make_controller, make_memory
+from sim.control.occupancy import GridLayout, MapParams, OccupancyMap
 from sim.types import Pose2D
 
 P, R = 16, 5

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from pipeline import drive
-from pipeline.bagio import read_bag
-from pipeline.config import compose
-from pipeline.errors import ConfigError, SimulationError
+from pipeline.acquisition.patrol import plan_patrols, record_patrol_job
+from pipeline.bags.bagio import read_bag
 from pipeline.extract import ExtractSettings, label_bag
-from pipeline.labels import obstacle_table
-from pipeline.patrol import plan_patrols, record_patrol_job
-from sim.controllers import Blind, Motion
-from sim.patrol import Disturbance, Disturbed
+from pipeline.labelling.labels import obstacle_table
+from pipeline.runtime.config import compose
+from pipeline.runtime.errors import ConfigError, SimulationError
+from sim.control.controllers import Blind, Motion
+from sim.rollout.patrol import Disturbance, Disturbed
 from sim.types import Pose2D
 
 MOTION = Motion(speed=0.4, gain=1.5, heading_gate=math.radians(25), max_linear=0.5, max_angular=1.0,

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from bagfactory import robot_names
 
-from pipeline import config
-from pipeline.bagio import read_bag
-from pipeline.errors import BagError, MissingTopicError, NoUsableInputError
+from pipeline.bags.bagio import read_bag
 from pipeline.extract import ExtractSettings, label_scan_odometry, run
+from pipeline.runtime import config
+from pipeline.runtime.errors import BagError, MissingTopicError, NoUsableInputError
 
 REAL_BAGS = Path(__file__).resolve().parents[1].parent / "shared" / "real-bags"
 TURTLEBOT = REAL_BAGS / "turtlebot4_scan_odom"

@@ -13,14 +13,15 @@ import pytest
 from omegaconf import DictConfig
 from reportfixtures import healthy_metrics, write_reports
 
-from pipeline import config, report, report_compare, report_sections
-from pipeline.errors import PipelineError
-from pipeline.report_compare import Experiment, comparison_table, differing_parameters, parse_experiments
-from pipeline.report_document import Document, Section, Table
-from pipeline.report_inputs import RunOutputs
-from pipeline.report_latex import escape_latex, render_latex
-from pipeline.report_markdown import escape_markdown
-from pipeline.report_monitoring import (
+from pipeline import report
+from pipeline.reporting import compare as comparison
+from pipeline.reporting import sections
+from pipeline.reporting.compare import Experiment, comparison_table, differing_parameters, parse_experiments
+from pipeline.reporting.document import Document, Section, Table
+from pipeline.reporting.inputs import RunOutputs
+from pipeline.reporting.latex import escape_latex, render_latex
+from pipeline.reporting.markdown import escape_markdown
+from pipeline.reporting.monitoring import (
     acquisition_incidents,
     acquisition_speed,
     bottleneck,
@@ -31,6 +32,8 @@ from pipeline.report_monitoring import (
     underfitting,
     unknown_labels,
 )
+from pipeline.runtime import config
+from pipeline.runtime.errors import PipelineError
 
 # Captured from a real `dvc exp show --json`: a baseline and two experiments on it.
 EXP_SHOW_FIXTURE = Path(__file__).parent / "fixtures" / "dvc_exp_show.json"
@@ -64,7 +67,7 @@ def test_report_from_fixture_outputs_has_every_section_and_no_dead_link(
     for title in SECTIONS:
         assert f"\n## {title}\n" in md
         assert f"\\section{{{escape_latex(title)}}}" in tex
-    for group in report_sections.PARAMETER_GROUPS:
+    for group in sections.PARAMETER_GROUPS:
         assert f"\n### {group}\n" in md and f"\\subsection{{{group}}}" in tex
     links = _linked_files(md, tex)
     assert "train/loss.png" in links and "evaluate/auc_heatmap.png" in links and "drive/drive.mp4" in links
@@ -278,7 +281,7 @@ def test_compare_command_writes_tables_and_takes_hydra_overrides(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(report, "REPORTS_DIR", tmp_path)
-    monkeypatch.setattr(report_compare, "dvc_exp_show", lambda root: json.loads(EXP_SHOW_FIXTURE.read_text()))
+    monkeypatch.setattr(comparison, "dvc_exp_show", lambda root: json.loads(EXP_SHOW_FIXTURE.read_text()))
     report.main(["pipeline.report", "compare", "report.title=Batch 6"])  # `compare` is no Hydra override
     md = (tmp_path / "compare.md").read_text()
     assert md.startswith("# Batch 6: experiments") and "| lr-high (best) |" in md
@@ -287,7 +290,7 @@ def test_compare_command_writes_tables_and_takes_hydra_overrides(
 
 def test_dvc_exp_show_outside_a_dvc_repository_is_a_pipeline_error(tmp_path: Path) -> None:
     with pytest.raises(PipelineError, match=r"dvc exp show --json` failed"):
-        report_compare.dvc_exp_show(tmp_path)
+        comparison.dvc_exp_show(tmp_path)
 
 
 def test_stage_command_runs_with_overrides(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

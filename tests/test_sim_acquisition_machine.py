@@ -12,9 +12,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pytest
 
-from sim.acquisition import AcquisitionMachine, Command, Observation, ScanView, State
 from sim.params import AcquisitionParams, RobotParams
 from sim.robot import arc
+from sim.rollout.acquisition import AcquisitionMachine, Command, Observation, ScanView, State
 from sim.types import Pose2D
 
 DT = 0.05

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import yaml
 
-from sim.acquisition import AcquisitionStalled, record
 from sim.geometry import beam_points, corridor_length
 from sim.params import AcquisitionParams, RobotParams, WorldSpec
+from sim.rollout.acquisition import AcquisitionStalled, record
 from sim.simulator import Simulator
 from sim.types import Recording
 

@@ -11,15 +11,15 @@ import torch
 from datasetfactory import write_synthetic_dataset
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline import config
-from pipeline.auc import mean_auc
-from pipeline.augment import Augmentation, Augmenter, flip_horizontal
-from pipeline.dataset import read_dataset
-from pipeline.errors import ConfigError
-from pipeline.losses import masked_loss
-from pipeline.model_io import EXPORT_FILE, MODEL_FILE, load_export, load_model
+from pipeline.dataset.schema import read_dataset
+from pipeline.evaluation.auc import mean_auc
+from pipeline.learning.augment import Augmentation, Augmenter, flip_horizontal
+from pipeline.learning.losses import masked_loss
+from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, load_export, load_model
+from pipeline.learning.training import lr_scheduler
+from pipeline.runtime import config
+from pipeline.runtime.errors import ConfigError
 from pipeline.train import fit_settings, run
-from pipeline.training import lr_scheduler
 
 
 def tiny_cfg(tmp_path: Path, dataset: Path, **train: object) -> DictConfig:
@@ -157,7 +157,7 @@ def test_selection_on_val_auc(tmp_path: Path, dataset_path: Path) -> None:
 
 def test_training_never_reads_the_test_split(tmp_path: Path, dataset_path: Path,
                                              monkeypatch: pytest.MonkeyPatch) -> None:
-    from pipeline.dataset import Dataset
+    from pipeline.dataset.schema import Dataset
 
     asked = []
     original = Dataset.split_indices

@@ -1,4 +1,4 @@
-# Occupancy map in the odometry frame (sim/occupancy.py): what the grids showed stays on the way once it
+# Occupancy map in the odometry frame (sim/control/occupancy.py): what the grids showed stays on the way once it
 # left the 58 deg view, and what the camera later sees free is cleared.
 enabled: true
 threshold: 0.45           # a row above it places the obstacle at its tip (0.35 and 0.45 measured: 0.45)

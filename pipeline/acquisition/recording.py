@@ -1,0 +1,94 @@
+"""What both kinds of acquire job share: writing a finished recording as a bag with its manifest entry,
+the sensor cost measurement that sets the stage's frame-rate yardstick, and the check of the counts that
+size their plans (one `ConfigError` naming the key, before anything is simulated or written)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Protocol
+
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline.bags import bagio
+from pipeline.runtime.errors import ConfigError
+from sim.types import Recording
+
+
+class BagJob(Protocol):
+    """An acquire job: where its bags come from and what they are called."""
+
+    family: str
+    world_index: int
+    world_seed: int
+    params_hash: str
+    robot: dict[str, Any]
+    topics: dict[str, str]
+    frames: dict[str, str]
+
+    def bag_name(self, recording: int) -> str: ...
+
+
+SENSOR_CALIBRATION_CALLS = 10
+
+
+def count(cfg: DictConfig, key: str, minimum: int = 0) -> int:
+    """The integer parameter `key`, at least `minimum`; a ConfigError naming it otherwise."""
+    value = OmegaConf.select(cfg, key, default=None)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(f"{key} = {value!r}: expected an integer >= {minimum}")
+    return value
+
+
+def sensor_costs(sim: Any, calls: int = SENSOR_CALIBRATION_CALLS) -> tuple[float, float]:
+    """Seconds of one camera render and one laser scan in this world, at the robot's pose."""
+    start = time.perf_counter()
+    for _ in range(calls):
+        sim.camera()
+    middle = time.perf_counter()
+    for _ in range(calls):
+        sim.scan()
+    return (middle - start) / calls, (time.perf_counter() - middle) / calls
+
+
+@contextmanager
+def naming_file(path: Path) -> Iterator[None]:
+    """An OSError without a file name (a write to a full disk names none) gets `path` as its file."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is not None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+
+
+def save_recording(job: BagJob, index: int, recording: Recording, length_m: float, out_dir: Path,
+                   progress: Any = None, **extra: Any) -> dict[str, Any]:
+    """Write the job's `index`-th bag unless it exists; its manifest entry (with `extra` fields)."""
+    name = job.bag_name(index)
+    entry = {
+        "name": name, "family": job.family, "world_index": job.world_index, "world_seed": job.world_seed,
+        "recording": index, "kind": recording.kind, "frames": len(recording.camera),
+        "length_m": round(length_m, 4),
+        "duration_s": round(recording.camera[-1].stamp - recording.camera[0].stamp, 4)
+        if recording.camera else 0.0,
+        "collisions": recording.collisions,
+        "state_timeouts": {str(k): v for k, v in sorted(recording.timeouts.items())},
+        "params_hash": job.params_hash,
+        **extra,
+    }
+    if not (out_dir / name).exists():
+        with naming_file(out_dir / name):
+            bagio.write_bag(
+                out_dir / name, camera=recording.camera, scans=recording.scans, odometry=recording.odometry,
+                ground_truth=recording.ground_truth, topics=bagio.TopicNames.from_cfg(job.topics),
+                frames=bagio.FrameNames.from_cfg(job.frames),
+                laser_mount_yaw=float(job.robot["laser"]["mount_yaw"]),
+                metadata={k: str(entry[k]) for k in
+                          ("family", "world_seed", "world_index", "recording", "kind", "params_hash")},
+            )
+    if progress is not None:
+        progress.put(len(recording.camera))
+    return entry

@@ -1,0 +1,1 @@
+"""The drive stage's pieces: prototype tests and the drive videos."""

@@ -1,0 +1,97 @@
+"""One closed-loop drive around a waypoint loop: perceive, decide, step, and score the run (thesis 4.5).
+
+The controller sees only what `perceive` returns and the odometry; the ground truth and the world's
+exact footprints serve the scoring alone.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sim.control.controllers import Command, Controller, Point, goal_reached
+from sim.geometry import to_robot
+from sim.simulator import Simulator
+
+Observe = Callable[[Simulator], Any]
+Perceive = Callable[[Any], "np.ndarray | None"]
+OnStep = Callable[[Simulator, Any, "np.ndarray | None", Command], None]
+
+
+@dataclass(frozen=True)
+class Limits:
+    """When an episode ends: control period, simulated time limit, collisions tolerated."""
+
+    control_dt: float
+    timeout_s: float
+    max_collisions: int
+    goal_tolerance: float
+
+
+@dataclass
+class EpisodeResult:
+    """Scores of one episode; `success` = every waypoint of the loop reached without a collision."""
+
+    success: bool
+    waypoints_reached: int
+    waypoints: int
+    collisions: int
+    time_s: float
+    path_length: float
+    min_clearance: float
+    timed_out: bool
+    step_ms: list[float] = field(default_factory=list)
+    step_cpu_ms: list[float] = field(default_factory=list)
+    trajectory: list[tuple[float, float, float]] = field(default_factory=list)
+
+
+def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, observe: Observe,
+                perceive: Perceive, limits: Limits, robot_radius: float,
+                on_step: OnStep | None = None) -> EpisodeResult:
+    """Drive to each goal (world frame) in turn, switching on odometry (eq. 12), until the loop is
+    closed, the time runs out or `limits.max_collisions` collisions happened.
+
+    `observe` reads the sensor (simulator work, untimed); `step_ms` times the control step proper,
+    `perceive` (e.g. inference) plus the controller's decision, on the wall clock and `step_cpu_ms` on
+    this thread's CPU clock (what one core spends, even when other processes share it).
+    """
+    controller.reset()
+    start = sim.ground_truth().pose
+    # Odometry starts at the origin of its own frame: the goals as the robot knows them.
+    waypoints = [to_robot(goal, start) for goal in goals]
+    trajectory = [(start.x, start.y, start.yaw)]
+    reached, collisions, length = 0, 0, 0.0
+    clearance = sim.world.clearance(start.x, start.y) - robot_radius
+    was_blocked = False
+    step_ms: list[float] = []
+    step_cpu_ms: list[float] = []
+    while reached < len(waypoints) and sim.time < limits.timeout_s and collisions < limits.max_collisions:
+        observation = observe(sim)
+        pose = sim.odometry().pose
+        tick, cpu_tick = time.perf_counter(), time.thread_time()
+        grid = perceive(observation)
+        command = controller.act(grid, pose, waypoints[reached])
+        step_ms.append((time.perf_counter() - tick) * 1e3)
+        step_cpu_ms.append((time.thread_time() - cpu_tick) * 1e3)
+        if on_step is not None:
+            on_step(sim, observation, grid, command)
+        blocked = sim.step(command.linear, command.angular, limits.control_dt)
+        collisions += int(blocked and not was_blocked)  # a contact held over several steps is one
+        was_blocked = blocked
+        truth = sim.ground_truth().pose
+        length += math.dist(trajectory[-1][:2], (truth.x, truth.y))
+        trajectory.append((truth.x, truth.y, truth.yaw))
+        clearance = min(clearance, sim.world.clearance(truth.x, truth.y) - robot_radius)
+        if goal_reached(sim.odometry().pose, waypoints[reached], limits.goal_tolerance):
+            reached += 1
+    return EpisodeResult(
+        success=reached == len(waypoints) and collisions == 0, waypoints_reached=reached,
+        waypoints=len(waypoints), collisions=collisions, time_s=float(sim.time), path_length=length,
+        min_clearance=float(clearance), timed_out=reached < len(waypoints) and sim.time >= limits.timeout_s,
+        step_ms=step_ms, step_cpu_ms=step_cpu_ms, trajectory=trajectory,
+    )
