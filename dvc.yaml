@@ -1,6 +1,15 @@
-# The pipeline. Each stage lists the modules that shape its outputs in deps (the CLI, config,
-# error and progress plumbing is left out: it changes no output) and only the parameter groups
-# it reads in params, so a change re-runs exactly the stages it touches.
+# The pipeline. Each stage's deps cover every first-party module its `python -m` module imports,
+# directly or not: tests/test_dvc_deps.py computes that set and fails on a module no dep covers, a
+# dep that covers nothing, a parameter read but not in params, or another stage's output read but
+# not a dep. A package a stage uses as a whole is a folder dep, so a module added to it is covered;
+# a package it uses one module of (a simulator helper in extract, the dataset reader in train) is a
+# file dep, so the other modules' changes re-run nothing. Left out, as plumbing that changes no
+# output: runtime/cli.py (argv in, exit code and one error line out), runtime/errors.py (exception
+# classes), runtime/progress.py (progress bars on stderr) and, for every stage but `params`,
+# runtime/config_schema.py (it accepts or refuses params.yaml, which the params stage does before
+# any other runs). Not plumbing, the other runtime modules: config.py (params_hash names every bag
+# and the dataset), monitor.py (the metrics and manifest JSON), atomic.py and csvfile.py (the file
+# writes) and pool.py (which jobs run, and the order their results come back in).
 stages:
   # First of all: params.yaml validated as a whole (types from conf/, ranges in config_schema.py),
   # so that a bad `dvc exp run -S` value fails here, before DVC removes any stage's outputs. Its
@@ -21,42 +30,23 @@ stages:
     deps:
       - reports/params/valid.json
       - pipeline/acquire.py
-      - pipeline/acquisition/patrol.py
-      - pipeline/acquisition/recording.py
-      - pipeline/labelling/oracle.py
-      - pipeline/labelling/labels.py
-      - pipeline/bags/bagio.py
-      - pipeline/bags/cdr.py
-      - pipeline/bags/mcapscan.py
-      - pipeline/bags/images.py
-      # the simulator side the recordings come from: the straight runs, and the patrols' loops and driver
-      - sim/rollout/acquisition.py
-      - sim/rollout/patrol.py
-      - sim/rollout/episode.py
-      - sim/rollout/scenarios.py
-      - sim/control/controllers.py
-      - sim/control/occupancy.py
-      - sim/bullet.py
-      - sim/geometry.py
-      - sim/params.py
-      - sim/robot.py
-      - sim/sensors.py
-      - sim/simulator.py
-      - sim/textures.py
-      - sim/types.py
-      - sim/world.py
+      - pipeline/acquisition
+      - pipeline/bags
+      - pipeline/labelling   # the patrols' laser driver sees the label grid
+      - pipeline/runtime/atomic.py
+      - pipeline/runtime/config.py
+      - pipeline/runtime/monitor.py
+      - pipeline/runtime/pool.py
+      # the straight runs, and the patrols' loops and driver; bags persist, so a re-run re-records none
+      # whose parameters are unchanged
+      - sim
     params:
       - seed
       - world
       - robot
       - acquire
-      # the label grid the patrols' laser driver sees
-      - extract.distance
-      - extract.positions
-      - extract.spacing
-      - extract.ranges
-      - extract.span_deg
-      - extract.threshold
+      - grid   # the label grid the patrols' laser driver sees
+      - loop   # the patrols' waypoint loops
     outs:
       - data/bags:
           persist: true   # bags recorded with the same parameters are reused (thesis 4.4.5)
@@ -67,17 +57,21 @@ stages:
       - reports/params/valid.json
       - data/bags
       - pipeline/extract.py
-      - pipeline/labelling/labels.py
-      - pipeline/labelling/sync.py
-      - pipeline/bags/bagio.py
-      - pipeline/bags/cdr.py
-      - pipeline/bags/mcapscan.py
-      - pipeline/bags/images.py
-      - pipeline/dataset/preview.py
-      - pipeline/dataset/schema.py
+      - pipeline/extraction
+      - pipeline/bags
+      - pipeline/dataset
+      - pipeline/labelling
+      - pipeline/runtime/atomic.py
+      - pipeline/runtime/config.py
+      - pipeline/runtime/csvfile.py
+      - pipeline/runtime/monitor.py
+      - sim/geometry.py
+      - sim/grid.py
+      - sim/types.py
     params:
       - seed
       - robot
+      - grid
       - extract
       - acquire.heldout
     outs:
@@ -89,15 +83,14 @@ stages:
       - reports/params/valid.json
       - data/dataset.h5
       - pipeline/train.py
-      - pipeline/learning/training.py
-      - pipeline/learning/frames.py
-      - pipeline/learning/models.py
-      - pipeline/learning/model_io.py
-      - pipeline/learning/losses.py
-      - pipeline/learning/augment.py
-      - pipeline/learning/lr_range.py
-      - pipeline/evaluation/auc.py
+      - pipeline/learning
       - pipeline/dataset/schema.py
+      - pipeline/evaluation/auc.py
+      - pipeline/runtime/atomic.py
+      - pipeline/runtime/config.py
+      - pipeline/runtime/csvfile.py
+      - pipeline/runtime/monitor.py
+      - sim/grid.py   # the label grid
     params:
       - seed
       - model
@@ -112,11 +105,15 @@ stages:
       - data/dataset.h5
       - data/model
       - pipeline/evaluate.py
-      - pipeline/evaluation/figures.py
-      - pipeline/evaluation/auc.py
+      - pipeline/evaluation
       - pipeline/learning/model_io.py
       - pipeline/learning/models.py
       - pipeline/dataset/schema.py
+      - pipeline/runtime/atomic.py
+      - pipeline/runtime/config.py
+      - pipeline/runtime/csvfile.py
+      - pipeline/runtime/monitor.py
+      - sim/grid.py   # the label grid
     params:
       - seed
       - evaluate
@@ -129,19 +126,23 @@ stages:
       - data/model
       - data/bags
       - pipeline/drive.py
-      - pipeline/labelling/oracle.py
-      - pipeline/driving/prototype.py
-      - pipeline/driving/video.py
-      - pipeline/labelling/labels.py
+      - pipeline/driving
+      - pipeline/bags
+      - pipeline/labelling   # the laser oracle the camera is scored against
       - pipeline/learning/model_io.py
-      - pipeline/bags/bagio.py
-      - pipeline/bags/images.py
+      - pipeline/learning/models.py
+      - pipeline/runtime/atomic.py
+      - pipeline/runtime/config.py
+      - pipeline/runtime/csvfile.py
+      - pipeline/runtime/monitor.py
+      - pipeline/runtime/pool.py
       - sim
     params:
       - seed
       - world
       - robot
-      - extract
+      - grid
+      - loop
       - controller
       - drive
     outs:
@@ -156,12 +157,9 @@ stages:
       - reports/evaluate
       - reports/drive
       - pipeline/report.py
-      - pipeline/reporting/sections.py
-      - pipeline/reporting/inputs.py
-      - pipeline/reporting/document.py
-      - pipeline/reporting/markdown.py
-      - pipeline/reporting/latex.py
-      - pipeline/reporting/monitoring.py
+      - pipeline/reporting
+      - pipeline/runtime/atomic.py
+      - pipeline/runtime/config.py
     params:
       - params.yaml:   # the report prints every parameter
     outs:

@@ -53,6 +53,31 @@ robot:
     world: map
     camera: xtion_rgb_optical_frame
     laser: base_laser_link
+grid:
+  distance: 3.0
+  positions: 16
+  spacing: linear
+  ranges: 5
+  span_deg: 58.0
+  threshold: 1.0
+loop:
+  shape:
+    side: 3.5
+    waypoint_clearance: 0.8
+    gap: 1.5
+    distractors:
+      sparse:
+      - 0
+      - 1
+      dense:
+      - 3
+      - 5
+      unknown:
+      - 1
+      - 3
+  control_hz: 5.0
+  timeout_s: 150.0
+  max_collisions: 1
 acquire:
   patrol:
     driver:
@@ -86,23 +111,6 @@ acquire:
     families:
     - sparse
     - dense
-    loop:
-      side: 3.5
-      waypoint_clearance: 0.8
-      gap: 1.5
-      distractors:
-        sparse:
-        - 0
-        - 1
-        dense:
-        - 3
-        - 5
-        unknown:
-        - 1
-        - 3
-    control_hz: 5.0
-    timeout_s: 150.0
-    max_collisions: 1
     disturbance:
       rate: 0.0
       hold_s: 1.0
@@ -129,12 +137,6 @@ acquire:
   stop_distance: 0.05
 extract:
   input_dir: data/bags
-  distance: 3.0
-  positions: 16
-  spacing: linear
-  ranges: 5
-  span_deg: 58.0
-  threshold: 1.0
   min_valid_beam_fraction: 0.5
   tolerance:
     forward: 0.1
@@ -157,9 +159,6 @@ model:
   - 128
   dropout: 0.2
 train:
-  dataset: data/dataset.h5
-  model_dir: data/model
-  reports_dir: reports/train
   loss: bce
   lr: 0.001
   lr_schedule: cosine
@@ -181,9 +180,6 @@ train:
     max_lr: 0.1
     steps: 150
 evaluate:
-  dataset: data/dataset.h5
-  model_dir: data/model
-  reports_dir: reports/evaluate
   threads: 2
   batch_size: 512
   bootstrap: 200
@@ -231,28 +227,8 @@ drive:
   - unknown
   seeds: 40
   workers: 0
-  model: data/model/model.ts
-  bags: data/bags
-  reports_dir: reports/drive
-  control_hz: 5.0
-  timeout_s: 150.0
-  max_collisions: 1
   mirror_average: false
   pair_every: 5
-  loop:
-    side: 3.5
-    waypoint_clearance: 0.8
-    gap: 1.5
-    distractors:
-      sparse:
-      - 0
-      - 1
-      dense:
-      - 3
-      - 5
-      unknown:
-      - 1
-      - 3
   prototype:
     empty_frames: 12
     rise: 0.5
@@ -290,4 +266,20 @@ report:
     trend_epochs: 3
     overfit_rise: 0.05
     underfit_drop: 0.05
+paths:
+  bags: data/bags
+  dataset: data/dataset.h5
+  model: data/model
+  params_check: reports/params/valid.json
+  reports:
+    acquire: reports/acquire
+    extract: reports/extract
+    train: reports/train
+    evaluate: reports/evaluate
+    drive: reports/drive
+  report:
+    markdown: reports/report.md
+    latex: reports/report.tex
+    compare_markdown: reports/compare.md
+    compare_latex: reports/compare.tex
 seed: 7

@@ -3,6 +3,8 @@
 defaults:
   - world: dense
   - robot: tiago
+  - grid: default     # the label grid: extract, the patrols' driver, the drive's oracle
+  - loop: default     # the waypoint loops: the drive stage, the acquire stage's patrols
   - acquire: default
   - extract: default
   - model: lenet
@@ -11,6 +13,7 @@ defaults:
   - controller: v3
   - drive: default
   - report: default
+  - paths: default    # every file and folder the stages read and write
   - profile: default
   - _self_
 

@@ -16,8 +16,6 @@ import math
 import multiprocessing as mp
 import os
 import queue
-import signal
-import sys
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -29,17 +27,15 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.acquisition.patrol import PatrolJob, plan_patrols, record_patrol_job
 from pipeline.acquisition.recording import count, naming_file, save_recording, sensor_costs
-from pipeline.bags import bagio
+from pipeline.bags.names import MANIFEST
+from pipeline.bags.writer import clean_partial_bags
 from pipeline.runtime.cli import run_stage
 from pipeline.runtime.config import params_hash
 from pipeline.runtime.errors import ConfigError, SimulationError
 from pipeline.runtime.monitor import StageMonitor, write_json
+from pipeline.runtime.pool import run_jobs
 from pipeline.runtime.progress import bar
 from sim.params import ACQUISITION_BEHAVIOUR, FAMILIES, AcquisitionParams, RobotParams, WorldSpec
-
-BAGS_DIR = Path("data/bags")
-REPORT_DIR = Path("reports/acquire")
-PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 @dataclass(frozen=True)
@@ -140,7 +136,7 @@ def record_world(job: WorldJob, out_dir: Path,
     Returns their manifest entries and the world's (render, scan) cost in seconds, the yardstick
     of the stage's frame rate.
     """
-    from sim.rollout.acquisition import record
+    from sim.rollout.recorder import record
     from sim.simulator import Simulator
 
     robot = RobotParams.from_dict(job.robot)
@@ -167,44 +163,30 @@ def _reusable(job: Job, out_dir: Path, known: dict[str, dict[str, Any]]) -> list
     return None
 
 
-_progress_queue: Any = None
+@dataclass(frozen=True)
+class _Worker:
+    """What an acquire worker writes to: the bags folder, and the queue of frames per finished bag."""
+
+    out_dir: Path
+    progress: Any
 
 
-def _init_worker(progress: Any) -> None:
-    global _progress_queue
-    _progress_queue = progress
-
-
-def _init_pool_worker(progress: Any) -> None:
-    _init_worker(progress)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: one line, no trace per worker
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        # Killed with the parent (kill -9): an orphan would go on writing bags that no manifest lists.
-        ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-
-
-def _run_job(job: Job, out_dir: Path) -> JobResult:
+def _run_job(worker: _Worker, job: Job) -> JobResult:
     if isinstance(job, PatrolJob):
-        return record_patrol_job(job, out_dir, _progress_queue)
-    return record_world(job, out_dir, _progress_queue)
+        return record_patrol_job(job, worker.out_dir, worker.progress)
+    return record_world(job, worker.out_dir, worker.progress)
 
 
-def _run_numbered(args: tuple[int, Job, Path]) -> tuple[int, JobResult]:
-    number, job, out_dir = args
-    return number, _run_job(job, out_dir)
-
-
-def acquire(cfg: DictConfig, out_dir: Path = BAGS_DIR, report_dir: Path = REPORT_DIR) -> dict[str, Any]:
-    """Record every planned bag (reusing finished ones), write the manifest and the metrics.
+def acquire(cfg: DictConfig, out_dir: Path, report_dir: Path) -> dict[str, Any]:
+    """Record every planned bag into `out_dir` (reusing finished ones), write the manifest there and the
+    metrics into `report_dir`.
 
     The plan's counts are checked first: a plan that fails them touches nothing on disk.
     """
     jobs = plan(cfg)
     workers = int(cfg.acquire.workers) or os.cpu_count() or 1
     out_dir.mkdir(parents=True, exist_ok=True)
-    bagio.clean_partial_bags(out_dir)
+    clean_partial_bags(out_dir)
     known = _load_manifest(out_dir)
     entries: dict[int, list[dict[str, Any]]] = {}
     for number, job in enumerate(jobs):
@@ -223,8 +205,8 @@ def acquire(cfg: DictConfig, out_dir: Path = BAGS_DIR, report_dir: Path = REPORT
     def write_manifest() -> None:
         bags = [entry for number in range(len(jobs)) if number in entries for entry in entries[number]]
         manifest = {"seed": int(cfg.seed), "planned": len(planned), "bags": bags, "not_in_plan": kept}
-        with naming_file(out_dir / bagio.MANIFEST):
-            write_json(out_dir / bagio.MANIFEST, manifest)
+        with naming_file(out_dir / MANIFEST):
+            write_json(out_dir / MANIFEST, manifest)
 
     costs: dict[int, tuple[float, float]] = {}
 
@@ -238,7 +220,7 @@ def acquire(cfg: DictConfig, out_dir: Path = BAGS_DIR, report_dir: Path = REPORT
         try:
             frames_recorded = _run_jobs(todo, out_dir, workers, finished)
         except BaseException:
-            bagio.clean_partial_bags(out_dir)  # the staging folders of workers stopped mid-bag
+            clean_partial_bags(out_dir)  # the staging folders of workers stopped mid-bag
             raise
     bags = [entry for number in range(len(jobs)) for entry in entries[number]]
     monitor.record(frames_recorded, "frames")
@@ -257,31 +239,20 @@ def _run_jobs(jobs: dict[int, Job], out_dir: Path, workers: int,
     and its exception is raised here, an OSError as the OSError it was.
     """
     progress_bar = bar(sum(job.recordings for job in jobs.values()), "acquire", "bag")
-    context = mp.get_context("fork")  # the parent holds no PyBullet client, so forking is safe
-    progress = context.Queue()
+    progress = mp.get_context("fork").Queue()
     frames = 0
-    try:
-        if workers == 1 or len(jobs) <= 1:
-            _init_worker(progress)
-            for number, job in jobs.items():
-                finished(number, _run_job(job, out_dir))
-                frames += _drain(progress, progress_bar)
-        else:
-            with context.Pool(min(workers, len(jobs)), initializer=_init_pool_worker,
-                              initargs=(progress,)) as pool:
-                results = pool.imap_unordered(_run_numbered, [(n, job, out_dir) for n, job in jobs.items()],
-                                              chunksize=1)
-                while True:
-                    try:
-                        number, result = results.next(timeout=0.5)
-                    except mp.TimeoutError:
-                        frames += _drain(progress, progress_bar)
-                        continue
-                    except StopIteration:
-                        break
-                    finished(number, result)
-                    frames += _drain(progress, progress_bar)
+
+    def drain() -> None:
+        nonlocal frames
         frames += _drain(progress, progress_bar)
+
+    numbers = list(jobs)
+    try:
+        for index, result in run_jobs(_run_job, list(jobs.values()), workers, _Worker, (out_dir, progress),
+                                      idle=drain):
+            finished(numbers[index], result)
+            drain()
+        drain()
     finally:
         progress_bar.close()
     return frames
@@ -305,7 +276,7 @@ def _drain(progress: Any, progress_bar: Any) -> int:
 def _load_manifest(out_dir: Path) -> dict[str, dict[str, Any]]:
 
     """The entries of every bag the manifest knows: the last plan's and those it kept."""
-    path = out_dir / bagio.MANIFEST
+    path = out_dir / MANIFEST
     if not path.exists():
         return {}
     try:
@@ -354,7 +325,7 @@ def _metrics(bags: list[dict[str, Any]], monitor: StageMonitor, workers: int, re
 
 
 def run(cfg: DictConfig) -> None:
-    metrics = acquire(cfg)
+    metrics = acquire(cfg, Path(cfg.paths.bags), Path(cfg.paths.reports.acquire))
     print(f"acquire: {metrics['bags']} bags ({metrics['bags_reused']} reused), {metrics['frames']} frames, "
           f"{metrics['collisions']} collisions, {metrics['frames_per_s']} frames/s")
 

@@ -2,18 +2,16 @@
 controller on waypoint loops of every family, against the laser oracle (upper bound) and a blind
 controller (lower bound); the simulation prototype tests; the drive and bag prediction videos.
 
-Reads `drive.model` (`data/model/model.ts`) and `drive.bags` (`data/bags/`); writes `drive.reports_dir`
-(`reports/drive/`: `metrics.json`, `table.csv`, `prototype.json`, `drive.mp4`, `bag_predictions.mp4`).
+Reads `paths.model` (its `model.ts`) and `paths.bags`; drives the `loop` group's loops, the oracle on the
+`grid` group's threshold; writes `paths.reports.drive` (`metrics.json`, `table.csv`, `prototype.json`,
+`drive.mp4`, `bag_predictions.mp4`).
 """
 
 from __future__ import annotations
 
-import csv
 import itertools
-import multiprocessing as mp
 import os
 import sys
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,18 +19,21 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline.bags.bagio import FrameNames, TopicNames, find_bags
 from pipeline.bags.images import resize_to_model
+from pipeline.bags.names import FrameNames, TopicNames, find_bags
 from pipeline.driving import prototype
 from pipeline.driving.video import write_bag_video, write_drive_video
 from pipeline.labelling.oracle import GridGeometry
-from pipeline.learning.model_io import ExportedModel, load_export
-from pipeline.runtime.atomic import atomic_path
+from pipeline.learning.model_io import EXPORT_FILE, ExportedModel, load_export
 from pipeline.runtime.cli import run_stage
+from pipeline.runtime.csvfile import write_csv
 from pipeline.runtime.errors import ConfigError, InputFileError
 from pipeline.runtime.monitor import StageMonitor, write_json
+from pipeline.runtime.pool import run_jobs
 from pipeline.runtime.progress import progress
-from sim.control.controllers import Controller
+from sim.control.controllers import AVOIDANCE, BLIND
+from sim.control.motion import Controller
+from sim.grid import LabelGrid
 from sim.params import FAMILIES, RobotParams, WorldSpec
 from sim.rollout.episode import EpisodeResult, Limits, run_episode
 from sim.rollout.scenarios import LoopParams, Scenario, make_scenario
@@ -84,51 +85,51 @@ class Context:
     mirror_average: bool  # each frame's prediction averaged with its mirror's (ExportedModel.predict)
 
 
-_context: Context | None = None
-_model: ExportedModel | None = None
+@dataclass(frozen=True)
+class Worker:
+    """What a drive worker holds: the context and the export, loaded once per process."""
 
+    context: Context
+    model: ExportedModel
+    geometry: GridGeometry  # the model's grid with the oracle's threshold, seen from this robot
 
-def _init_worker(context: Context) -> None:
-    """Load the export once per process; one thread, as the latency target is per core."""
-    import torch
+    @classmethod
+    def load(cls, context: Context) -> Worker:
+        """Load the export; one thread, as the latency target is per core."""
+        import torch
 
-    global _context, _model
-    torch.set_num_threads(1)
-    _context, _model = context, load_export(context.model_path)
-    height, width = _model.image_size
-    for _ in range(WARMUP_CALLS):  # TorchScript optimizes on the first calls: keep that out of the latency
-        _model.predict(np.zeros((height, width, 3), np.uint8), context.mirror_average)
+        torch.set_num_threads(1)
+        model = load_export(context.model_path)
+        height, width = model.image_size
+        for _ in range(WARMUP_CALLS):  # TorchScript optimizes on the first calls: not part of the latency
+            model.predict(np.zeros((height, width, 3), np.uint8), context.mirror_average)
+        grid = LabelGrid(model.distances, model.range_edges, context.threshold)
+        return cls(context, model, GridGeometry(grid, context.robot.radius, context.robot.laser.mount_yaw))
 
+    def predict(self, rgb: np.ndarray) -> np.ndarray:
+        """(P, R) probabilities of one camera frame."""
+        height, width = self.model.image_size
+        return self.model.predict(resize_to_model(rgb, width, height), self.context.mirror_average)
 
-def predict(rgb: np.ndarray) -> np.ndarray:
-    """(P, R) probabilities of one camera frame."""
-    height, width = _model.image_size
-    return _model.predict(resize_to_model(rgb, width, height), _context.mirror_average)
+    def oracle_grid(self, scan: Any) -> np.ndarray:
+        return self.geometry.laser(scan)
 
-
-def grid_geometry(context: Context) -> GridGeometry:
-    return GridGeometry(_model.distances, _model.range_edges, context.threshold,
-                                  context.robot.radius, context.robot.laser.mount_yaw)
-
-
-def oracle_grid(scan: Any) -> np.ndarray:
-    return grid_geometry(_context).laser(scan)
+    def controller_for(self, arm: str) -> Controller:
+        context = self.context
+        params = {**context.controller, "name": BLIND} if arm == "blind" else context.controller
+        return self.geometry.controller(params, context.robot)
 
 
 def scenario_of(job: EpisodeJob, context: Context) -> Scenario:
     return make_scenario(job.family, job.seed, context.world, context.loops[job.family])
 
 
-def controller_for(arm: str, context: Context) -> Controller:
-    params = {**context.controller, "name": "blind"} if arm == "blind" else context.controller
-    return grid_geometry(context).controller(params, context.robot)
-
-
-def run_job(job: EpisodeJob | PrototypeJob) -> EpisodeOutcome | tuple[str, np.ndarray, np.ndarray]:
+def run_job(worker: Worker, job: EpisodeJob | PrototypeJob
+            ) -> EpisodeOutcome | tuple[str, np.ndarray, np.ndarray]:
     """One episode, or one prototype test's (predictions, laser grids)."""
-    context = _context
+    context = worker.context
     if isinstance(job, PrototypeJob):
-        return job.kind, *_prototype_frames(job.kind, context)
+        return job.kind, *_prototype_frames(job.kind, worker)
     scenario = scenario_of(job, context)
     frames: list[tuple[np.ndarray, np.ndarray, tuple[float, float, float]]] = []
     predictions: list[np.ndarray] = []
@@ -143,18 +144,18 @@ def run_job(job: EpisodeJob | PrototypeJob) -> EpisodeOutcome | tuple[str, np.nd
             def on_step(s: Simulator, rgb: np.ndarray, grid: np.ndarray, _: Any) -> None:
                 if next(steps) % context.pair_every == 0:
                     predictions.append(grid)
-                    truths.append(oracle_grid(s.scan()))
+                    truths.append(worker.oracle_grid(s.scan()))
                 if job.record:
                     pose = s.ground_truth().pose
                     frames.append((rgb, grid, (pose.x, pose.y, pose.yaw)))
 
-            result = run_episode(sim, scenario.goals, controller_for("camera", context), observe, predict,
-                                 context.limits, context.robot.radius, on_step)
+            result = run_episode(sim, scenario.goals, worker.controller_for("camera"), observe,
+                                 worker.predict, context.limits, context.robot.radius, on_step)
         elif job.arm == "oracle":
-            result = run_episode(sim, scenario.goals, controller_for("oracle", context), Simulator.scan,
-                                 oracle_grid, context.limits, context.robot.radius)
+            result = run_episode(sim, scenario.goals, worker.controller_for("oracle"), Simulator.scan,
+                                 worker.oracle_grid, context.limits, context.robot.radius)
         else:
-            result = run_episode(sim, scenario.goals, controller_for("blind", context), lambda s: None,
+            result = run_episode(sim, scenario.goals, worker.controller_for("blind"), lambda s: None,
                                  lambda _: None, context.limits, context.robot.radius)
         obstacles = [((o.x, o.y), o.radius) for o in sim.world.obstacles]
     pairs = (np.array(predictions), np.array(truths)) if predictions else None
@@ -164,7 +165,8 @@ def run_job(job: EpisodeJob | PrototypeJob) -> EpisodeOutcome | tuple[str, np.nd
                           scenario.waypoints)
 
 
-def _prototype_frames(kind: str, context: Context) -> tuple[np.ndarray, np.ndarray]:
+def _prototype_frames(kind: str, worker: Worker) -> tuple[np.ndarray, np.ndarray]:
+    context = worker.context
     cfg = context.prototype
     if kind == "empty":
         scenes = prototype.empty_scenes(int(cfg["empty_frames"]), np.random.default_rng([context.seed, 4431]))
@@ -172,8 +174,8 @@ def _prototype_frames(kind: str, context: Context) -> tuple[np.ndarray, np.ndarr
         scenes = prototype.distance_scenes(list(cfg["distances"]))
     else:
         scenes = prototype.range_scenes(list(cfg["range_distances"]), float(cfg["range_bearing_deg"]))
-    geometry = grid_geometry(context)
-    seen = [prototype.observe(scene, context.world, context.robot, context.seed + k, predict, geometry)
+    seen = [prototype.observe(scene, context.world, context.robot, context.seed + k, worker.predict,
+                              worker.geometry)
             for k, scene in enumerate(scenes)]
     return np.array([s[0] for s in seen]), np.array([s[1] for s in seen])
 
@@ -196,19 +198,19 @@ def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
 
 
 def make_context(cfg: DictConfig, model_path: Path) -> Context:
-    drive = cfg.drive
+    drive, loop_cfg = cfg.drive, cfg.loop
     controller = OmegaConf.to_container(cfg.controller, resolve=True)
-    loop = OmegaConf.to_container(drive.loop, resolve=True)
+    loop = OmegaConf.to_container(loop_cfg.shape, resolve=True)
     loops = {family: LoopParams.from_dict(loop, family, float(cfg.robot.diameter) / 2) for family in FAMILIES}
     return Context(
         model_path=model_path,
         robot=RobotParams.from_dict(cfg.robot),
         world=WorldSpec.from_dict(cfg.world, int(cfg.seed)),
         loops=loops,
-        limits=Limits(1.0 / float(drive.control_hz), float(drive.timeout_s), int(drive.max_collisions),
-                      float(controller["goal_tolerance"])),
+        limits=Limits(1.0 / float(loop_cfg.control_hz), float(loop_cfg.timeout_s),
+                      int(loop_cfg.max_collisions), float(controller["goal_tolerance"])),
         controller=controller,
-        threshold=float(cfg.extract.threshold),
+        threshold=float(cfg.grid.threshold),
         pair_every=int(drive.pair_every),
         prototype=OmegaConf.to_container(drive.prototype, resolve=True),
         seed=int(cfg.seed),
@@ -216,15 +218,13 @@ def make_context(cfg: DictConfig, model_path: Path) -> Context:
     )
 
 
-def run_jobs(jobs: list[EpisodeJob | PrototypeJob], context: Context, workers: int) -> Iterator[Any]:
+def run_all(jobs: list[EpisodeJob | PrototypeJob], context: Context, workers: int) -> list[Any]:
     """Results in plan order (so identical for any worker count), with a bar of jobs, rate and ETA."""
-    if workers == 1 or len(jobs) <= 1:
-        _init_worker(context)
-        yield from progress(map(run_job, jobs), total=len(jobs), desc="drive", unit="episode")
-        return
-    # fork: the parent holds no PyBullet client and has run no torch op, so forking is safe and cheap.
-    with mp.get_context("fork").Pool(min(workers, len(jobs)), _init_worker, (context,)) as pool:
-        yield from progress(pool.imap(run_job, jobs), total=len(jobs), desc="drive", unit="episode")
+    results: list[Any] = [None] * len(jobs)
+    finished = run_jobs(run_job, jobs, workers, Worker.load, (context,))
+    for index, result in progress(finished, total=len(jobs), desc="drive", unit="episode"):
+        results[index] = result
+    return results
 
 
 def summarize(outcomes: list[EpisodeOutcome], families: list[str]
@@ -268,11 +268,8 @@ def summarize(outcomes: list[EpisodeOutcome], families: list[str]
 
 
 def write_table(path: Path, rows: list[dict[str, Any]]) -> None:
-    with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as stream:
-        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()})
+    write_csv(path, list(rows[0]), [[round(v, 4) if isinstance(v, float) else v for v in row.values()]
+                                    for row in rows])
 
 
 def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: list[EpisodeOutcome],
@@ -299,20 +296,20 @@ def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: 
 
 
 def run(cfg: DictConfig) -> None:
-    out = Path(cfg.drive.reports_dir)
-    model_path = Path(cfg.drive.model)
+    out = Path(cfg.paths.reports.drive)
+    model_path = Path(cfg.paths.model) / EXPORT_FILE
     model = load_export(model_path)  # fail here, clearly, before any worker starts
-    bags = find_bags(Path(cfg.drive.bags))
+    bags = find_bags(Path(cfg.paths.bags))
     if not bags:
-        raise InputFileError(cfg.drive.bags, "no bags for bag_predictions.mp4; run the acquire stage first")
-    if cfg.controller.name not in ("v1", "v2", "v3", "visbug"):
+        raise InputFileError(cfg.paths.bags, "no bags for bag_predictions.mp4; run the acquire stage first")
+    if cfg.controller.name not in AVOIDANCE:
         raise ConfigError(f"controller.name: unknown controller {cfg.controller.name!r}; "
-                          "expected v1, v2, v3 or visbug")
+                          f"expected one of {', '.join(AVOIDANCE)}")
     context = make_context(cfg, model_path)
     jobs = plan(cfg)
     workers = int(cfg.drive.workers) or os.cpu_count() or 1
     with StageMonitor("drive") as monitor:
-        results = list(run_jobs(jobs, context, workers))
+        results = run_all(jobs, context, workers)
         outcomes = [r for r in results if isinstance(r, EpisodeOutcome)]
         frames = {r[0]: (r[1], r[2]) for r in results if isinstance(r, tuple)}
         metrics, rows = summarize(outcomes, list(cfg.drive.families))
@@ -343,7 +340,7 @@ def run(cfg: DictConfig) -> None:
     })
     write_json(out / "metrics.json", metrics)
     if metrics.get("blind_success_rate", 0.0) > 0:  # such a loop has a free straight leg: it tests nothing
-        print("drive: warning: the blind controller closed a loop; check drive.loop", file=sys.stderr)
+        print("drive: warning: the blind controller closed a loop; check loop.shape", file=sys.stderr)
     print(f"drive: {cfg.controller.name}: camera {metrics.get('camera_success_rate', 0):.2f}, oracle "
           f"{metrics.get('oracle_success_rate', 0):.2f}, blind {metrics.get('blind_success_rate', 0):.2f} "
           f"success; control step {metrics.get('control_step_ms_mean', float('nan')):.2f} ms mean "

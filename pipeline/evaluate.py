@@ -4,7 +4,6 @@ the val split and on the held-out `unknown` family of the test split, with boots
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,7 @@ from pipeline.evaluation.auc import AUCSummary, CellAUC, bootstrap_auc, cell_auc
 from pipeline.evaluation.figures import plot_auc_heatmaps, plot_predictions, plot_roc
 from pipeline.learning.model_io import EXPORT_FILE, ExportedModel, load_export
 from pipeline.runtime.cli import run_stage
+from pipeline.runtime.csvfile import write_csv
 from pipeline.runtime.errors import ConfigError, NoUsableInputError, SchemaError
 from pipeline.runtime.monitor import StageMonitor, write_json
 
@@ -39,11 +39,11 @@ class SplitResult:
 def run(cfg: DictConfig) -> None:
     ecfg = cfg.evaluate
     torch.set_num_threads(int(ecfg.threads))
-    reports = Path(ecfg.reports_dir)
+    dataset_path, reports = Path(cfg.paths.dataset), Path(cfg.paths.reports.evaluate)
     rng = np.random.default_rng(int(cfg.seed))
     with StageMonitor("evaluate") as monitor:
-        dataset = read_dataset(Path(ecfg.dataset))
-        export_path = Path(ecfg.model_dir) / EXPORT_FILE
+        dataset = read_dataset(dataset_path)
+        export_path = Path(cfg.paths.model) / EXPORT_FILE
         export = load_export(export_path)
         check_compatible(export, dataset, export_path)
         results: dict[str, SplitResult] = {}
@@ -57,7 +57,7 @@ def run(cfg: DictConfig) -> None:
             boot = bootstrap_auc(probs, labels, mask, int(ecfg.bootstrap), rng)
             results[split] = SplitResult(indices, probs, cells, summarize(cells, boot))
         if "val" not in results:
-            raise NoUsableInputError(f"{ecfg.dataset}: no val frames to evaluate on")
+            raise NoUsableInputError(f"{dataset_path}: no val frames to evaluate on")
         reports.mkdir(parents=True, exist_ok=True)
         write_auc_csv(reports / "auc.csv", results, dataset)
         plot_auc_heatmaps(reports / "auc_heatmap.png",
@@ -96,14 +96,10 @@ def cell_name(p: int, r: int, dataset: Dataset) -> str:
 
 def write_auc_csv(path: Path, results: dict[str, SplitResult], dataset: Dataset) -> None:
     """One row per split and cell; an undefined AUC is written as NaN, with its class counts."""
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(["split", "distance_index", "distance", "range", "auc", "n_pos", "n_neg"])
-        for split, result in results.items():
-            cells = result.cells
-            for p, r in np.ndindex(cells.auc.shape):
-                writer.writerow([SPLIT_NAMES[split], p, f"{dataset.meta.distances[p]:.4f}", r,
-                                 f"{cells.auc[p, r]:.6f}", int(cells.n_pos[p, r]), int(cells.n_neg[p, r])])
+    rows = [[SPLIT_NAMES[split], p, f"{dataset.meta.distances[p]:.4f}", r, f"{result.cells.auc[p, r]:.6f}",
+             int(result.cells.n_pos[p, r]), int(result.cells.n_neg[p, r])]
+            for split, result in results.items() for p, r in np.ndindex(result.cells.auc.shape)]
+    write_csv(path, ["split", "distance_index", "distance", "range", "auc", "n_pos", "n_neg"], rows)
 
 
 def write_roc(reports: Path, result: SplitResult, dataset: Dataset, roc_cells: list[tuple[int, int]]) -> None:
@@ -123,10 +119,7 @@ def write_roc(reports: Path, result: SplitResult, dataset: Dataset, roc_cells: l
         curves[cell_name(p, r, dataset)] = (fpr, tpr, float(result.cells.auc[p, r]))
         columns[f"tpr_d{p}_r{r}"] = np.interp(ROC_GRID, fpr, tpr)
     plot_roc(reports / "roc.png", curves)
-    with open(reports / "roc.csv", "w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(list(columns))
-        writer.writerows(np.column_stack(list(columns.values())).round(6).tolist())
+    write_csv(reports / "roc.csv", list(columns), np.column_stack(list(columns.values())).round(6).tolist())
 
 
 def write_predictions(path: Path, result: SplitResult, dataset: Dataset, count: int,

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -23,9 +24,11 @@ def write_params(cfg: DictConfig) -> None:
 
 
 def write_check(cfg: DictConfig) -> None:
-    """The stage's output: the same bytes for every valid params.yaml, so no stage re-runs for it."""
-    config.CHECK_FILE.parent.mkdir(parents=True, exist_ok=True)
-    config.CHECK_FILE.write_text(json.dumps({"valid": True, "schema": CHECK_SCHEMA}) + "\n", encoding="utf-8")
+    """The stage's output, `paths.params_check`: the same bytes for every valid params.yaml, so no stage
+    re-runs for it."""
+    marker = Path(cfg.paths.params_check)
+    marker.parent.mkdir(parents=True, exist_ok=True)
+    marker.write_text(json.dumps({"valid": True, "schema": CHECK_SCHEMA}) + "\n", encoding="utf-8")
 
 
 def main(argv: Sequence[str] | None = None) -> None:

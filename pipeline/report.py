@@ -1,7 +1,8 @@
-"""The report stage: reports/report.md and reports/report.tex from the stage outputs under reports/.
+"""The report stage: `paths.report.markdown` and `.latex` (reports/report.md, .tex) from the stage
+outputs in `paths.reports.<stage>`.
 
 `python -m pipeline.report` builds the run report; `python -m pipeline.report compare` builds the
-comparison of all DVC experiments (reports/compare.md, reports/compare.tex).
+comparison of all DVC experiments (`paths.report.compare_markdown`, `.compare_latex`).
 """
 
 from __future__ import annotations
@@ -35,17 +36,20 @@ from pipeline.runtime import config
 from pipeline.runtime.atomic import atomic_write_text
 from pipeline.runtime.cli import run_stage
 
-REPORTS_DIR = config.PROJECT_ROOT / "reports"
-
 
 def run(cfg: DictConfig) -> None:
-    for path in write_document(build_report(cfg, RunOutputs(REPORTS_DIR)), REPORTS_DIR, "report"):
+    paths = cfg.paths
+    markdown = Path(paths.report.markdown)
+    # The report links each stage's files relative to its own folder.
+    outputs = RunOutputs(markdown.parent, {stage: Path(folder) for stage, folder in paths.reports.items()})
+    for path in write_document(build_report(cfg, outputs), markdown, Path(paths.report.latex)):
         print(f"wrote {path}")
 
 
 def compare(cfg: DictConfig) -> None:
     document = comparison.comparison_document(comparison.dvc_exp_show(config.PROJECT_ROOT), cfg)
-    for path in write_document(document, REPORTS_DIR, "compare"):
+    for path in write_document(document, Path(cfg.paths.report.compare_markdown),
+                               Path(cfg.paths.report.compare_latex)):
         print(f"wrote {path}")
 
 
@@ -95,15 +99,12 @@ def git_head(root: Path) -> tuple[str, str]:
     return revision, commit_date
 
 
-def write_document(document: Document, reports_dir: Path, name: str) -> list[Path]:
-    """`<name>.md` and `<name>.tex` in the reports folder, each replaced atomically."""
-    reports_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-    for suffix, text in ((".md", render_markdown(document)), (".tex", render_latex(document))):
-        path = reports_dir / f"{name}{suffix}"
+def write_document(document: Document, markdown: Path, latex: Path) -> list[Path]:
+    """The document as Markdown and as LaTeX, each file replaced atomically."""
+    for path, text in ((markdown, render_markdown(document)), (latex, render_latex(document))):
+        path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(path, text)
-        written.append(path)
-    return written
+    return [markdown, latex]
 
 
 def main(argv: Sequence[str]) -> None:

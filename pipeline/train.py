@@ -1,9 +1,8 @@
-"""Stage `train`: the dataset's train split -> the model file and its TorchScript export in data/model/,
-loss curves and metrics in reports/train/ (thesis 4.3, 4.4.2). Selection uses the val split only."""
+"""Stage `train`: the dataset's train split -> the model file and its TorchScript export in `paths.model`,
+loss curves and metrics in `paths.reports.train` (thesis 4.3, 4.4.2). Selection uses the val split only."""
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +20,7 @@ from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, TrainedModel, ex
 from pipeline.learning.models import build_model
 from pipeline.learning.training import SCHEDULES, SELECTIONS, EpochRecord, FitResult, FitSettings, fit
 from pipeline.runtime.cli import run_stage
+from pipeline.runtime.csvfile import write_csv
 from pipeline.runtime.errors import ConfigError, NoUsableInputError
 from pipeline.runtime.monitor import StageMonitor, write_json
 from pipeline.runtime.progress import bar
@@ -64,13 +64,14 @@ def run(cfg: DictConfig) -> None:
     if device.type == "cuda":  # same seed, same weights: no autotuned or nondeterministic convolutions
         torch.backends.cudnn.benchmark, torch.backends.cudnn.deterministic = False, True
     settings = fit_settings(tcfg)
-    model_dir, reports = Path(tcfg.model_dir), Path(tcfg.reports_dir)
+    dataset_path, model_dir = Path(cfg.paths.dataset), Path(cfg.paths.model)
+    reports = Path(cfg.paths.reports.train)
     with StageMonitor("train") as monitor:
-        check_fits_in_memory(Path(tcfg.dataset), float(tcfg.max_dataset_mib))
-        dataset = read_dataset(Path(tcfg.dataset))
+        check_fits_in_memory(dataset_path, float(tcfg.max_dataset_mib))
+        dataset = read_dataset(dataset_path)
         train_np, val_np = dataset.split_indices("train"), dataset.split_indices("val")
         if len(train_np) == 0 or len(val_np) == 0:
-            raise NoUsableInputError(f"{tcfg.dataset}: {len(train_np)} train and {len(val_np)} val frames; "
+            raise NoUsableInputError(f"{dataset_path}: {len(train_np)} train and {len(val_np)} val frames; "
                                      "training needs both splits")
         frames = Frames.from_dataset(dataset, device)
         train_idx, val_idx = (torch.from_numpy(i).to(device) for i in (train_np, val_np))
@@ -126,12 +127,9 @@ def write_history(reports: Path, history: list[EpochRecord], best_epoch: int, lo
     """loss.csv (the DVC plot), loss.png (train vs val, chosen epoch marked) and generalization.png
     (val - train; thesis Fig. 14 left, Fig. 26)."""
     reports.mkdir(parents=True, exist_ok=True)
-    with open(reports / "loss.csv", "w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(["epoch", "train_loss", "val_loss", "generalization_error"])
-        for r in history:
-            losses = (r.train_loss, r.val_loss, r.generalization_error)
-            writer.writerow([r.epoch, *(f"{v:.6f}" for v in losses)])
+    write_csv(reports / "loss.csv", ["epoch", "train_loss", "val_loss", "generalization_error"],
+              [[r.epoch, *(f"{v:.6f}" for v in (r.train_loss, r.val_loss, r.generalization_error))]
+               for r in history])
     epochs = [r.epoch for r in history]
     fig = Figure(figsize=(6, 4), layout="tight")
     ax = fig.subplots()
@@ -156,10 +154,8 @@ def write_history(reports: Path, history: list[EpochRecord], best_epoch: int, lo
 def write_lr_range(reports: Path, result: LRRange) -> None:
     """lr_range.csv and lr_range.png: smoothed loss against the (log) learning rate."""
     reports.mkdir(parents=True, exist_ok=True)
-    with open(reports / "lr_range.csv", "w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(["lr", "loss", "smoothed_loss"])
-        writer.writerows(zip(result.lr.tolist(), result.loss.tolist(), result.smoothed.tolist(), strict=True))
+    write_csv(reports / "lr_range.csv", ["lr", "loss", "smoothed_loss"],
+              zip(result.lr.tolist(), result.loss.tolist(), result.smoothed.tolist(), strict=True))
     fig = Figure(figsize=(6, 4), layout="tight")
     ax = fig.subplots()
     ax.semilogx(result.lr, result.loss, alpha=0.3, label="batch loss")

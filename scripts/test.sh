@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# The test command: set-up, lint, then the whole suite (unit + the DVC integration test).
+# The test command: set-up, lint (ruff, import layers), then the whole suite (unit + DVC integration).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 .venv/bin/ruff check .
+# The layer rules of pyproject.toml's [tool.importlinter] (sim standalone, stages on top, runtime below).
+.venv/bin/lint-imports
 # pytest exits 5 when it collects no test: that must fail, and it does under `set -e`.
 .venv/bin/python -m pytest "$@"

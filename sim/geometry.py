@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 
@@ -15,8 +16,12 @@ from sim.types import Pose2D
 TWO_PI = 2.0 * math.pi
 
 
-def wrap_angle(angle: float) -> float:
-    """Map an angle to [-pi, pi)."""
+@overload
+def wrap_angle(angle: float) -> float: ...
+@overload
+def wrap_angle(angle: np.ndarray) -> np.ndarray: ...
+def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
+    """Map an angle (or an array of them) to [-pi, pi)."""
     return (angle + math.pi) % TWO_PI - math.pi
 
 
@@ -38,10 +43,13 @@ def to_robot(point: tuple[float, float], pose: Pose2D) -> tuple[float, float]:
     return (c * dx + s * dy, -s * dx + c * dy)
 
 
-def beam_points(ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Beam end points (x forward, y left) of the returns; beams without a return (inf) are dropped."""
-    hit = np.isfinite(ranges)
-    r, a = ranges[hit].astype(np.float64), angles[hit]
+def beam_points(ranges: np.ndarray, angles: np.ndarray, range_min: float = 0.0,
+                range_max: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+    """Beam end points (x forward, y left) of the returns, `angles` in that frame; beams without a
+    return (inf, NaN) or outside [range_min, range_max] (invalid readings, REP 117) are dropped."""
+    ranges = np.asarray(ranges, dtype=np.float64)  # compared in float64: float32 would round the bounds
+    hit = np.isfinite(ranges) & (ranges >= range_min) & (ranges <= range_max)
+    r, a = ranges[hit], angles[hit]
     return r * np.cos(a), r * np.sin(a)
 
 

@@ -127,8 +127,9 @@ class WorldSpec:
         return cls(**{**spec.__dict__, "obstacle_count": (int(lo), int(hi))})
 
 
-# Bump when a change to sim.rollout.acquisition alters what `record` makes of the same parameters: bags
-# are reused by a hash of the parameters and this. 3: empty runs counted over the run, not per world.
+# Bump when a change to sim.rollout.acquisition or sim.rollout.recorder alters what `record` makes of the
+# same parameters: bags are reused by a hash of the parameters and this. 3: empty runs counted over the run,
+# not per world.
 ACQUISITION_BEHAVIOUR = 3
 
 

@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from sim.bullet import connect, p
+from sim.obstacles import ObstacleSpec
 from sim.params import RobotParams, WorldSpec
 from sim.robot import Robot
 from sim.sensors import Camera, Laser
 from sim.types import CameraFrame, LaserScanData, OdometryData, Pose2D
-from sim.world import ObstacleSpec, World, build_world
+from sim.world import World, build_world
 
 STAMP_BASE = 1.7e9  # seconds: bag stamps look like real (2023) times
 STAMP_PER_SEED = 3600.0  # each world seed starts an hour later, so bags from different worlds never overlap

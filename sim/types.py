@@ -1,4 +1,5 @@
-"""Plain data records the simulator produces: poses, sensor messages and finished recordings.
+"""Plain data records the simulator produces and consumes: poses, velocity commands, sensor messages and
+finished recordings.
 
 Stamps are simulated seconds on the simulator's base stamp (see `Simulator.stamp`).
 """
@@ -17,6 +18,14 @@ class Pose2D:
     x: float
     y: float
     yaw: float
+
+
+@dataclass(frozen=True)
+class Command:
+    """Velocities for the differential drive: m/s forward, rad/s counter-clockwise."""
+
+    linear: float
+    angular: float
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.acquire import acquire, plan, world_seed
-from pipeline.bags import bagio
+from pipeline.bags.names import PARTIAL_SUFFIX, content_hash, find_bags, read_metadata
 from pipeline.runtime.config import compose
 from pipeline.runtime.errors import ConfigError
 
@@ -17,7 +17,7 @@ SMALL = ["profile=tiny", "acquire.bags=2", "acquire.bags_per_world=1", "acquire.
 
 
 def _bag_hashes(directory: Path) -> dict[str, str]:
-    return {path.name: bagio.content_hash(path) for path in bagio.find_bags(directory)}
+    return {path.name: content_hash(path) for path in find_bags(directory)}
 
 
 @pytest.fixture(scope="module")
@@ -42,12 +42,14 @@ def test_plan_rejects_a_heldout_family_equal_to_the_training_family() -> None:
 
 
 def test_plan_records_mixed_families_with_their_own_changes_to_the_world() -> None:
-    jobs = plan(compose(["acquire.bags=3", "acquire.bags_per_world=2", "acquire.heldout.bags=1",
-                         "acquire.patrol.loops=0", "+acquire.mixed.sparse={bags:3,obstacle_count:[4,6]}"]))
+    cfg = compose(["acquire.bags=3", "acquire.bags_per_world=2", "acquire.heldout.bags=1",
+                   "acquire.patrol.loops=0", "+acquire.mixed.sparse={bags:3,obstacle_count:[4,6]}"])
+    jobs = plan(cfg)
     assert [(j.family, j.recordings) for j in jobs] == [
         ("dense", 2), ("dense", 1), ("sparse", 2), ("sparse", 1), ("unknown", 1)]
     sparse = [j for j in jobs if j.family == "sparse"]
-    assert sparse[0].world["obstacle_count"] == [4, 6] and jobs[0].world["obstacle_count"] == [12, 18]
+    assert sparse[0].world["obstacle_count"] == [4, 6]
+    assert jobs[0].world["obstacle_count"] == list(cfg.world.obstacle_count)  # the training world's own
     assert sparse[0].params_hash != jobs[0].params_hash
     with pytest.raises(ConfigError, match=r"acquire\.mixed\.dense"):
         plan(compose(["+acquire.mixed.dense={bags:2}"]))
@@ -71,7 +73,7 @@ def test_manifest_lists_every_bag_with_its_family(one_worker_run: tuple[Path, di
     assert all(entry["frames"] > 0 and entry["collisions"] == 0 for entry in manifest["bags"])
     assert metrics["bags"] == 4 and metrics["collisions"] == 0 and metrics["patrol_loops_closed"] == 1.0
     for entry in manifest["bags"]:
-        assert bagio.read_metadata(root / "bags" / entry["name"])["family"] == entry["family"]
+        assert read_metadata(root / "bags" / entry["name"])["family"] == entry["family"]
 
 
 def test_same_bags_for_one_and_two_workers(one_worker_run: tuple[Path, dict], tmp_path: Path) -> None:
@@ -105,7 +107,7 @@ def test_more_bags_reuse_the_recorded_ones_and_new_parameters_record_anew(tmp_pa
 
 def test_leftover_partial_bags_are_cleaned(tmp_path: Path) -> None:
     bags = tmp_path / "bags"
-    leftover = bags / f".dense-w000-r00-x{bagio.PARTIAL_SUFFIX}"
+    leftover = bags / f".dense-w000-r00-x{PARTIAL_SUFFIX}"
     leftover.mkdir(parents=True)
     (leftover / "half.mcap").write_bytes(b"\x89MCAP0\r\n")
     acquire(compose([*SMALL, "acquire.workers=1", "acquire.bags=1", "acquire.heldout.bags=0",

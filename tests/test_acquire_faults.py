@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.acquire import acquire
-from pipeline.bags import bagio
+from pipeline.bags.names import PARTIAL_SUFFIX
 from pipeline.runtime.config import PROJECT_ROOT, compose
 from pipeline.runtime.errors import ConfigError
 
@@ -46,7 +46,7 @@ def _manifest(directory: Path) -> dict:
 
 
 def _partials(directory: Path) -> list[str]:
-    return [path.name for path in directory.iterdir() if path.name.endswith(bagio.PARTIAL_SUFFIX)]
+    return [path.name for path in directory.iterdir() if path.name.endswith(PARTIAL_SUFFIX)]
 
 
 def _command(cwd: Path, overrides: list[str]) -> subprocess.Popen[str]:

@@ -7,21 +7,31 @@ import math
 import multiprocessing
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
-from bagfactory import SyntheticRun, robot_names, write_synthetic_bag
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
-from pipeline.bags import bagio, cdr, mcapscan
-from pipeline.bags.bagio import HUMBLE, clean_partial_bags, find_bags, read_bag, read_metadata
+from pipeline.bags import cdr, mcapscan
 from pipeline.bags.images import image_to_rgb, message_to_rgb, much_smaller, resize_to_model
+from pipeline.bags.names import (
+    HUMBLE,
+    PARTIAL_SUFFIX,
+    content_hash,
+    find_bags,
+    find_empty_folders,
+    read_metadata,
+)
+from pipeline.bags.reader import read_bag
+from pipeline.bags.writer import clean_partial_bags
 from pipeline.runtime.errors import BagError
+from testing.bags import SyntheticRun, robot_names, write_synthetic_bag
 
 TOPICS, FRAMES = robot_names()
 
@@ -161,7 +171,7 @@ def _write_long_bag(directory: str) -> None:
 def test_a_writer_killed_mid_write_leaves_nothing_a_reader_accepts(tmp_path: Path) -> None:
     process = multiprocessing.get_context("spawn").Process(target=_write_long_bag, args=(str(tmp_path),))
     process.start()
-    staging = tmp_path / f".killed{bagio.PARTIAL_SUFFIX}"
+    staging = tmp_path / f".killed{PARTIAL_SUFFIX}"
     deadline = time.monotonic() + 30
     while not any(staging.glob("killed/*.mcap")) and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -236,15 +246,16 @@ def test_resize_to_model_averages_pixels() -> None:
     assert math.isclose(float(small.mean()), 127.5, abs_tol=1)
 
 
-def test_a_bag_hashes_the_same_in_any_packaging(tmp_path: Path, bag: Path) -> None:
+def test_a_bag_hashes_the_same_in_any_packaging(tmp_path: Path, bag: Path,
+                                                make_bag: Callable[..., Path]) -> None:
     loose = tmp_path / "loose.mcap"
     shutil.copy(next(bag.glob("*.mcap")), loose)
     renamed = tmp_path / "renamed"
     shutil.copytree(bag, renamed)
     metadata = renamed / "metadata.yaml"
     metadata.write_text(metadata.read_text().replace("dense", "sparse"))  # relabelled: not the messages
-    other = write_synthetic_bag(tmp_path, "other", SyntheticRun(frames=12, mount_yaw=0.3))
-    digests = {path.name: bagio.content_hash(path) for path in (bag, loose, renamed, other)}
+    other = make_bag("other", frames=12, mount_yaw=0.3)
+    digests = {path.name: content_hash(path) for path in (bag, loose, renamed, other)}
     assert digests[bag.name] == digests["loose.mcap"] == digests["renamed"]
     assert digests["other"] != digests[bag.name]
 
@@ -253,7 +264,7 @@ def test_a_bag_folder_without_storage_file_is_an_empty_bag(tmp_path: Path, bag: 
     (tmp_path / "metadata_only").mkdir()
     shutil.copy(bag / "metadata.yaml", tmp_path / "metadata_only")
     with pytest.raises(BagError, match="empty bag: no storage file"):
-        bagio.content_hash(tmp_path / "metadata_only")
+        content_hash(tmp_path / "metadata_only")
 
 
 def test_folders_without_any_bag_are_found_outermost_first(tmp_path: Path) -> None:
@@ -264,13 +275,13 @@ def test_folders_without_any_bag_are_found_outermost_first(tmp_path: Path) -> No
     (tmp_path / "holds_a_bag" / "nothing").mkdir(parents=True)
     (tmp_path / "holds_a_bag" / "a.bag").write_bytes(b"x")
     (tmp_path / ".hidden").mkdir()
-    assert bagio.find_empty_folders(tmp_path) == [
+    assert find_empty_folders(tmp_path) == [
         tmp_path / "deep", tmp_path / "empty", tmp_path / "holds_a_bag" / "nothing", tmp_path / "text_only"]
     assert find_bags(tmp_path) == [tmp_path / "holds_a_bag" / "a.bag"]
 
 
-def test_the_recorded_image_size_is_kept_beside_the_resized_frames(tmp_path: Path) -> None:
-    small = write_synthetic_bag(tmp_path, "small", SyntheticRun(frames=3, image_size=(8, 4)))
+def test_the_recorded_image_size_is_kept_beside_the_resized_frames(make_bag: Callable[..., Path]) -> None:
+    small = make_bag("small", frames=3, image_size=(8, 4))
     contents = read_bag(small, TOPICS, FRAMES, image_size=(80, 64))
     assert contents.camera is not None
     assert contents.camera.images.shape == (3, 64, 80, 3)

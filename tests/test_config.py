@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 from omegaconf import OmegaConf
 
 from pipeline import params as params_stage
@@ -26,7 +27,7 @@ def test_committed_params_equal_composition_of_conf() -> None:
 def test_every_profile_composes(profile: str) -> None:
     cfg = config.compose([f"profile={profile}"])
     assert cfg.acquire.bags > 0
-    assert cfg.extract.positions >= 2
+    assert cfg.grid.positions >= 2
 
 
 def test_tiny_profile_shrinks_the_run() -> None:
@@ -38,12 +39,46 @@ def test_tiny_profile_shrinks_the_run() -> None:
 
 def test_thesis_profile_has_the_final_batch_label_grid() -> None:
     cfg = config.compose(["profile=thesis"])
-    assert (cfg.extract.positions, cfg.extract.ranges, cfg.extract.distance) == (31, 5, 4.0)
+    assert (cfg.grid.positions, cfg.grid.ranges, cfg.grid.distance) == (31, 5, 4.0)
 
 
 def test_interpolations_follow_overrides() -> None:
-    cfg = config.compose(["acquire.recording_distance=2.5"])
-    assert cfg.extract.distance == 2.5
+    cfg = config.compose(["acquire.recording_distance=2.5", "paths.bags=/elsewhere/bags"])
+    assert cfg.grid.distance == 2.5
+    assert cfg.extract.input_dir == "/elsewhere/bags"  # extract reads the acquire stage's bags by default
+
+
+def _flat(tree: dict[str, object], prefix: str = "") -> dict[str, object]:
+    flat: dict[str, object] = {}
+    for key, value in tree.items():
+        flat.update(_flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
+    return flat
+
+
+def test_dvc_yaml_paths_are_the_paths_group() -> None:
+    """dvc.yaml names the stages' files literally (DVC needs them there), the stages read them from the
+    `paths` group: every dep and out under data/ and reports/ must be a value of the group, and every
+    value of the group a dep or out (but the compare documents, which no stage writes)."""
+    stages = yaml.safe_load((config.PROJECT_ROOT / "dvc.yaml").read_text())["stages"]
+    in_dvc = set()
+    for stage in stages.values():
+        for entry in [*stage.get("deps", []), *stage.get("outs", [])]:
+            path = entry if isinstance(entry, str) else next(iter(entry))
+            if path.split("/")[0] in ("data", "reports"):
+                in_dvc.add(path)
+    paths = OmegaConf.to_container(config.compose().paths)
+    assert isinstance(paths, dict)
+    in_paths = {key: value for key, value in _flat(paths).items()}
+    assert in_dvc - set(in_paths.values()) == set(), "dvc.yaml names a path the `paths` group lacks"
+    untracked = {key for key, value in in_paths.items() if value not in in_dvc}
+    assert untracked == {"report.compare_markdown", "report.compare_latex"}, "a path no dvc.yaml stage names"
+
+
+def test_stage_paths_fixture_moves_every_path(stage_paths: list[str], tmp_path: Path) -> None:
+    paths = OmegaConf.to_container(config.compose(stage_paths).paths)
+    assert isinstance(paths, dict)
+    values = _flat(paths).values()
+    assert values and all(Path(str(value)).is_relative_to(tmp_path) for value in values)
 
 
 def test_overrides_compose_conf_and_no_overrides_read_params(tmp_path: Path) -> None:
@@ -99,8 +134,9 @@ def test_committed_params_yaml_validates() -> None:
     assert config.load([]).seed == config.compose().seed
 
 
-@pytest.mark.parametrize("choice", sorted(
-    f"{path.parent.name}={path.stem}" for path in config.CONF_DIR.glob("*/*.yaml")))
+@pytest.mark.parametrize("choice", sorted(  # `experiment` is in no defaults list: its options are appended
+    f"{'+' * (path.parent.name == 'experiment')}{path.parent.name}={path.stem}"
+    for path in config.CONF_DIR.glob("*/*.yaml")))
 def test_every_option_of_every_group_validates(choice: str) -> None:
     config.composed([choice])
 
@@ -164,18 +200,18 @@ def test_recomposing_params_refuses_to_write_an_invalid_one(
 
 
 def test_check_stage_writes_the_same_marker_for_any_valid_params(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+        stage_paths: list[str]) -> None:
     params, marker = tmp_path / "params.yaml", tmp_path / "reports" / "params" / "valid.json"
-    monkeypatch.setattr(config, "PARAMS_FILE", params)
-    monkeypatch.setattr(config, "CHECK_FILE", marker)
+    monkeypatch.setattr(config, "PARAMS_FILE", params)  # the params file is the stage's input, not a path
     written = []
     for lr in ("0.001", "0.0004"):
-        params.write_text(OmegaConf.to_yaml(config.compose([f"train.lr={lr}"])))
+        params.write_text(OmegaConf.to_yaml(config.compose([*stage_paths, f"train.lr={lr}"])))
         params_stage.main(["check"])
         written.append(marker.read_bytes())
     assert written[0] == written[1] and json.loads(written[0])["valid"] is True
     marker.unlink()
-    params.write_text(OmegaConf.to_yaml(config.compose(["train.lr=oops"])))
+    params.write_text(OmegaConf.to_yaml(config.compose([*stage_paths, "train.lr=oops"])))
     with pytest.raises(SystemExit) as exited:
         params_stage.main(["check"])
     assert exited.value.code == 1 and not marker.exists()

@@ -9,25 +9,15 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.labelling.labels import label_distances, range_edges
 from pipeline.labelling.oracle import laser_grid
 from pipeline.runtime.config import compose
-from sim.control.controllers import (
-    Blind,
-    Greenlight,
-    Motion,
-    VersionOne,
-    VersionTwo,
-    VisBug,
-    bearing,
-    goal_reached,
-    greenlight,
-    make_controller,
-    make_memory,
-    polar_goal,
-    zone_columns,
-)
-from sim.control.occupancy import GridLayout, OccupancyMap
+from sim.control.bug import VisBug
+from sim.control.controllers import make_controller, make_memory
+from sim.control.intermediary import VersionOne, VersionTwo
+from sim.control.motion import Blind, Motion, bearing, goal_reached, polar_goal
+from sim.control.occupancy import OccupancyMap
+from sim.control.zones import Greenlight, greenlight, zone_columns
+from sim.grid import LabelGrid
 from sim.types import LaserScanData, Pose2D
 
 P, R = 16, 5
@@ -35,7 +25,7 @@ MOTION = Motion(speed=0.4, gain=1.5, heading_gate=math.radians(25), max_linear=0
                 goal_tolerance=0.3)
 ORIGIN = Pose2D(0.0, 0.0, 0.0)
 AHEAD = (5.0, 0.0)
-LAYOUT = GridLayout.from_edges(label_distances(3.0, P), range_edges(math.radians(58), R), 1.0)
+LAYOUT = LabelGrid.from_settings(3.0, P, "linear", math.radians(58), R, 1.0)
 
 
 def grid_with(columns: list[int], rows: slice = slice(None), value: float = 1.0) -> np.ndarray:
@@ -293,15 +283,14 @@ def scan_of(points: list[tuple[float, float]]) -> LaserScanData:
 
 
 def test_laser_grid_rises_at_the_row_of_the_obstacle_and_blocks_beyond() -> None:
-    distances, edges = label_distances(3.0, P), range_edges(math.radians(58), R)
+    distances = LAYOUT.distances
     wall = [(2.0, y) for y in np.linspace(-1.5, 1.5, 301)]
-    grid = laser_grid(scan_of(wall), distances, edges, threshold=1.0, robot_radius=0.27)
+    grid = laser_grid(scan_of(wall), LAYOUT, robot_radius=0.27)
     assert (grid[distances < 0.99] == 0).all()
     assert (grid[distances >= 1.01] == 1).all()
 
 
 def test_laser_grid_puts_a_left_post_in_the_left_columns() -> None:
-    distances, edges = label_distances(3.0, P), range_edges(math.radians(58), R)
     post = [(1.5, 0.45 + dy) for dy in np.linspace(-0.05, 0.05, 11)]
-    grid = laser_grid(scan_of(post), distances, edges, threshold=1.0, robot_radius=0.27)
+    grid = laser_grid(scan_of(post), LAYOUT, robot_radius=0.27)
     assert grid[:, :2].sum() > 0 and grid[:, 3:].sum() == 0

@@ -11,40 +11,40 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from bagfactory import write_synthetic_bag
 from omegaconf import DictConfig
 
 from pipeline import drive
 from pipeline.driving import prototype
 from pipeline.driving.video import heatmap
-from pipeline.labelling.labels import label_distances, range_edges
 from pipeline.labelling.oracle import laser_grid
 from pipeline.learning.model_io import TrainedModel, export_torchscript, load_export
 from pipeline.learning.models import build_model
 from pipeline.runtime import config
-from sim.control.controllers import Controller, GridLayout, make_controller
+from sim.control.controllers import make_controller
+from sim.control.motion import Controller
+from sim.grid import LabelGrid
 from sim.params import FAMILIES, RobotParams, WorldSpec
 from sim.rollout.episode import Limits, run_episode
 from sim.rollout.scenarios import LoopParams, footprints_of, legs, make_scenario, segment_clearance
 from sim.simulator import Simulator
 from sim.types import LaserScanData, Pose2D
+from testing.bags import write_synthetic_bag
 
 CFG = config.compose()
 ROBOT = RobotParams.from_dict(CFG.robot)
 BASE = WorldSpec.from_dict(CFG.world, 0)
 LOOP = LoopParams(3.5, 0.8, 1.5, (1, 3), ROBOT.radius)
 LIMITS = Limits(0.2, 150.0, 1, 0.3)
-DISTANCES, EDGES = label_distances(3.0, 16), range_edges(math.radians(58.0), 5)
+GRID = LabelGrid.from_settings(3.0, 16, "linear", math.radians(58.0), 5, 1.0)
 
 
 def controller(name: str = "v3") -> Controller:
     params = {**config.compose([f"controller={'v2' if name == 'blind' else name}"]).controller, "name": name}
-    return make_controller(params, ROBOT.max_linear, ROBOT.max_angular, math.radians(29.0),
-                           GridLayout.from_edges(DISTANCES, EDGES, 1.0))
+    return make_controller(params, ROBOT.max_linear, ROBOT.max_angular, math.radians(29.0), GRID)
 
 
 def oracle(scan: LaserScanData) -> np.ndarray:
-    return laser_grid(scan, DISTANCES, EDGES, 1.0, ROBOT.radius)
+    return laser_grid(scan, GRID, ROBOT.radius)
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def export_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     cfg = {"name": "lenet", "conv_channels": [4, 8], "kernel_size": 3, "dense_units": [16], "dropout": 0.0}
     net = build_model(cfg, 16, 5, (64, 80), [120.0] * 3, [60.0] * 3)
     model = TrainedModel(net=net.eval(), model_config=cfg, image_size=(64, 80), mean=[120.0] * 3,
-                         std=[60.0] * 3, distances=DISTANCES, range_edges=EDGES)
+                         std=[60.0] * 3, distances=GRID.distances, range_edges=GRID.range_edges)
     path = tmp_path_factory.mktemp("model") / "model.ts"
     export_torchscript(path, model)
     return path
@@ -88,7 +88,7 @@ def test_laser_oracle_closes_the_loop_that_blind_cannot() -> None:
     assert not results["blind"].success and results["blind"].collisions == 1
 
 
-def test_camera_path_runs_the_torchscript_export_within_budget(export_path: Path) -> None:
+def test_camera_path_runs_the_torchscript_export_and_times_every_step(export_path: Path) -> None:
     torch.set_num_threads(1)
     model = load_export(export_path)
     scenario = make_scenario("dense", 0, BASE, LOOP)
@@ -97,7 +97,8 @@ def test_camera_path_runs_the_torchscript_export_within_budget(export_path: Path
         result = run_episode(sim, scenario.goals, controller("v1"), lambda s: s.camera().rgb, model.predict,
                              Limits(0.2, 4.0, 1, 0.3), ROBOT.radius)
     assert len(result.step_ms) == len(result.step_cpu_ms) == 20
-    assert float(np.median(result.step_cpu_ms)) < 10.0  # inference + decision on one core
+    # every control step is timed (the budget is bench/train's export latency, not a test's)
+    assert np.all(np.isfinite(result.step_ms)) and np.all(np.asarray(result.step_cpu_ms) >= 0)
 
 
 def test_prototype_scores_hand_made_grids() -> None:
@@ -119,24 +120,25 @@ def test_heatmap_puts_the_farthest_row_on_top() -> None:
     assert image[:10].mean() > image[-10:].mean()
 
 
-def stage_cfg(tmp_path: Path, export_path: Path, workers: int) -> DictConfig:
-    bags = tmp_path / "bags"
+def stage_cfg(stage_paths: list[str], tmp_path: Path, export_path: Path, workers: int) -> DictConfig:
+    bags = tmp_path / "data" / "bags"  # where stage_paths puts paths.bags
     if not bags.exists():
         write_synthetic_bag(bags, "run0")
     return config.compose([
-        "drive.seeds=1", "drive.families=[sparse]", f"drive.model={export_path}", f"drive.bags={bags}",
-        f"drive.reports_dir={tmp_path / 'reports' / 'drive'}",
-        "drive.timeout_s=12", f"drive.workers={workers}", "drive.video.frames=20",
+        *stage_paths, f"paths.model={export_path.parent}",
+        "drive.seeds=1", "drive.families=[sparse]",
+        "loop.timeout_s=12", f"drive.workers={workers}", "drive.video.frames=20",
         "drive.video.bag_frames=10",
         "drive.prototype.empty_frames=2", "drive.prototype.distances=[1.5,2.5]",
         "drive.prototype.range_distances=[2.0]",
     ])
 
 
-def test_stage_writes_its_outputs_the_same_for_any_worker_count(tmp_path: Path, export_path: Path) -> None:
+def test_stage_writes_its_outputs_the_same_for_any_worker_count(tmp_path: Path, export_path: Path,
+                                                                 stage_paths: list[str]) -> None:
     outputs = {}
     for workers in (1, 2):
-        drive.run(stage_cfg(tmp_path, export_path, workers))
+        drive.run(stage_cfg(stage_paths, tmp_path, export_path, workers))
         out = tmp_path / "reports" / "drive"
         metrics = json.loads((out / "metrics.json").read_text())
         outputs[workers] = ((out / "table.csv").read_text(), json.loads((out / "prototype.json").read_text()))

@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from datasetfactory import write_synthetic_dataset
 from omegaconf import OmegaConf
 from sklearn.metrics import roc_auc_score
 from test_train import tiny_cfg
 
 from pipeline import evaluate, train
 from pipeline.evaluation.auc import bootstrap_auc, cell_auc, summarize, weighted_auc
+from testing.datasets import write_synthetic_dataset
 
 
 def test_cell_auc_equals_sklearn_and_is_nan_for_single_class_cells() -> None:
@@ -76,8 +76,8 @@ def evaluated(tmp_path_factory: pytest.TempPathFactory) -> Path:
     dataset = write_synthetic_dataset(tmp / "dataset.h5", frames=480)
     cfg = tiny_cfg(tmp, dataset)
     train.run(cfg)
+    OmegaConf.update(cfg, "paths.reports", {"evaluate": str(tmp / "evaluate")}, merge=True)
     OmegaConf.update(cfg, "evaluate", {
-        "dataset": str(dataset), "model_dir": str(tmp / "model"), "reports_dir": str(tmp / "evaluate"),
         "bootstrap": 50, "roc_cells": [[0, 0], [3, 1], [5, 2]], "sample_frames": 3,
     }, merge=True)
     evaluate.run(cfg)

@@ -10,20 +10,25 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from bagfactory import SyntheticRun, robot_names, write_synthetic_bag
 from omegaconf import DictConfig
 
-from pipeline.bags.bagio import PARTIAL_SUFFIX, TopicNames, write_bag
+from pipeline.bags.names import PARTIAL_SUFFIX, TopicNames
+from pipeline.bags.writer import write_bag
 from pipeline.dataset.schema import read_dataset
-from pipeline.extract import assign_splits, run
+from pipeline.extract import run
+from pipeline.extraction.settings import labelling_hash
+from pipeline.extraction.splits import assign_splits
 from pipeline.runtime import config
 from pipeline.runtime.errors import ConfigError, NoUsableInputError, SchemaError
+from testing.bags import SyntheticRun, robot_names, write_synthetic_bag
 
 TOPICS, FRAMES = robot_names()
 
 
-def stage_config(input_dir: Path, *overrides: str) -> DictConfig:
-    return config.compose([f"extract.input_dir={input_dir}", "extract.preview_frames=4", *overrides])
+def stage_config(paths: list[str], input_dir: Path, *overrides: str) -> DictConfig:
+    """The stage's config on the bags in `input_dir`, its outputs where `paths` (the stage_paths fixture) put
+    them."""
+    return config.compose([*paths, f"extract.input_dir={input_dir}", "extract.preview_frames=4", *overrides])
 
 
 def write_good_bags(bags: Path, families: list[str]) -> list[Path]:
@@ -63,15 +68,15 @@ def write_bad_bags(bags: Path, good: Path) -> dict[str, str]:
     }
 
 
-def test_stage_extracts_good_bags_and_reports_each_bad_one(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+def test_stage_extracts_good_bags_and_reports_each_bad_one(tmp_path: Path, stage_paths: list[str],
                                                            capsys: pytest.CaptureFixture[str]) -> None:
     bags = tmp_path / "bags"
     good = write_good_bags(bags, ["dense", "dense", "dense", "unknown"])
     shutil.copytree(good[0], bags / "rec_00_copy")  # the same recording twice
     reasons = write_bad_bags(bags, good[0])
-    monkeypatch.chdir(tmp_path)
 
-    run(stage_config(bags))
+    cfg = stage_config(stage_paths, bags)
+    run(cfg)
 
     metrics = json.loads((tmp_path / "reports/extract/metrics.json").read_text())
     assert metrics["bags"]["used"] == 4
@@ -87,43 +92,42 @@ def test_stage_extracts_good_bags_and_reports_each_bad_one(tmp_path: Path, monke
     assert dataset.meta.bag_families == ["dense", "dense", "dense", "unknown"]
     assert dataset.meta.bag_splits[3] == "test"  # acquire.heldout.family is `unknown`
     assert len(dataset) == 4 * 30 == metrics["frames"]["kept"]
-    assert dataset.images.shape[1:] == (64, 80, 3)
-    assert dataset.labels.shape[1:] == (16, 5)
+    grid = (cfg.grid.positions, cfg.grid.ranges)
+    assert dataset.images.shape[1:] == (cfg.extract.image_height, cfg.extract.image_width, 3)
+    assert dataset.labels.shape[1:] == grid
     assert len(set(dataset.meta.bag_hashes)) == 4 and all(len(h) == 64 for h in dataset.meta.bag_hashes)
-    assert dataset.meta.params_hash == config.params_hash(stage_config(bags), ["extract", "robot"])
+    assert dataset.meta.params_hash == labelling_hash(cfg)
     assert np.all(np.diff(dataset.meta.range_edges) < 0)
-    assert len(metrics["labels"]["unknown_fraction_per_distance"]) == 16
-    assert len(metrics["labels"]["positive_rate_per_range"]) == 5
+    assert len(metrics["labels"]["unknown_fraction_per_distance"]) == grid[0]
+    assert len(metrics["labels"]["positive_rate_per_range"]) == grid[1]
     assert metrics["stage"]["throughput_unit"] == "frames/s"
     for report in ("preview.png", "positive_rate.csv", "unknown_fraction.csv"):
         assert (tmp_path / "reports/extract" / report).stat().st_size > 0
 
 
-def test_duplicate_messages_are_dropped_and_counted(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_duplicate_messages_are_dropped_and_counted(tmp_path: Path, stage_paths: list[str]) -> None:
     write_synthetic_bag(tmp_path / "bags", "twice", SyntheticRun(frames=20, repeated_frames={3, 7}))
-    monkeypatch.chdir(tmp_path)
-    run(stage_config(tmp_path / "bags"))
+    run(stage_config(stage_paths, tmp_path / "bags"))
     metrics = json.loads((tmp_path / "reports/extract/metrics.json").read_text())
     assert metrics["frames"]["duplicate_messages_dropped"][TOPICS.image] == 2
     assert metrics["frames"]["kept"] == 20
 
 
-def test_no_usable_bag_fails_the_stage(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_no_usable_bag_fails_the_stage(tmp_path: Path, stage_paths: list[str]) -> None:
     bags = tmp_path / "bags"
     good = write_synthetic_bag(tmp_path / "elsewhere", "good", SyntheticRun(frames=5))
     write_bad_bags(bags, good)
-    monkeypatch.chdir(tmp_path)
     with pytest.raises(NoUsableInputError, match="no usable bag"):
-        run(stage_config(bags))
+        run(stage_config(stage_paths, bags))
     assert not (tmp_path / "data/dataset.h5").exists()
     assert not list((tmp_path / "data").glob(".*.tmp"))
 
 
-def test_bad_label_parameters_are_config_errors(tmp_path: Path) -> None:
+def test_bad_label_parameters_are_config_errors(tmp_path: Path, stage_paths: list[str]) -> None:
     with pytest.raises(ConfigError, match="spacing 'log' unknown"):
-        run(stage_config(tmp_path, "extract.spacing=log"))
+        run(stage_config(stage_paths, tmp_path, "grid.spacing=log"))
     with pytest.raises(ConfigError, match="at least 2 positions"):
-        run(stage_config(tmp_path, "extract.positions=1"))
+        run(stage_config(stage_paths, tmp_path, "grid.positions=1"))
 
 
 def test_split_is_by_bag_seeded_and_keeps_the_heldout_family_for_test() -> None:
@@ -136,11 +140,10 @@ def test_split_is_by_bag_seeded_and_keeps_the_heldout_family_for_test() -> None:
     assert assign_splits(["real"], None, 0.2, seed=7) == ["train"]
 
 
-def test_every_bag_is_on_one_side_of_the_split(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_every_bag_is_on_one_side_of_the_split(tmp_path: Path, stage_paths: list[str]) -> None:
     bags = tmp_path / "bags"
     write_good_bags(bags, ["dense"] * 5 + ["unknown"])
-    monkeypatch.chdir(tmp_path)
-    run(stage_config(bags, "extract.val_fraction=0.4"))
+    run(stage_config(stage_paths, bags, "extract.val_fraction=0.4"))
     dataset = read_dataset(tmp_path / "data/dataset.h5")
     seen = [set() for _ in dataset.meta.bag_names]
     for split in ("train", "val", "test"):
@@ -151,10 +154,9 @@ def test_every_bag_is_on_one_side_of_the_split(tmp_path: Path, monkeypatch: pyte
 
 
 def test_reader_rejects_another_schema_version_or_shape(tmp_path: Path,
-                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+                                                         stage_paths: list[str]) -> None:
     write_good_bags(tmp_path / "bags", ["dense"])
-    monkeypatch.chdir(tmp_path)
-    run(stage_config(tmp_path / "bags"))
+    run(stage_config(stage_paths, tmp_path / "bags"))
     path = tmp_path / "data/dataset.h5"
     other_version = tmp_path / "v2.h5"
     shutil.copy(path, other_version)
@@ -171,15 +173,14 @@ def test_reader_rejects_another_schema_version_or_shape(tmp_path: Path,
 
 
 def test_labels_a_patrol_cannot_place_are_no_odometry_failures(tmp_path: Path,
-                                                                monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.chdir(tmp_path)
+                                                                stage_paths: list[str]) -> None:
     write_synthetic_bag(tmp_path / "bags", "straight", SyntheticRun(frames=30))
-    run(stage_config(tmp_path / "bags"))
+    run(stage_config(stage_paths, tmp_path / "bags"))
     alone = json.loads((tmp_path / "reports/extract/metrics.json").read_text())
     off_line = {i: 0.5 for i in range(10, 30)}  # samples 0.5 m beside the line: no label can use them
     write_synthetic_bag(tmp_path / "bags", "patrol", SyntheticRun(frames=30, start=10.0, drift=off_line),
                         metadata={"kind": "patrol", "family": "dense"})
-    run(stage_config(tmp_path / "bags"))
+    run(stage_config(stage_paths, tmp_path / "bags"))
     both = json.loads((tmp_path / "reports/extract/metrics.json").read_text())
     assert both["frames"]["kept"] == 60 and both["labels"]["straight_run_frames"] == 30
     labels, alone_labels = both["labels"], alone["labels"]

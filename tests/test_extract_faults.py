@@ -16,14 +16,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bagfactory import SyntheticRun, robot_names, write_synthetic_bag
 
-from pipeline.dataset.schema import DatasetWriter, read_dataset
-from pipeline.extract import _preview_counts, read_manifest, run
+from pipeline.dataset.schema import read_dataset
+from pipeline.dataset.writer import DatasetWriter
+from pipeline.extract import run
+from pipeline.extraction.manifest import read_manifest
+from pipeline.extraction.preview import preview_counts
 from pipeline.runtime import config
 from pipeline.runtime.atomic import remove_stale_temps, temp_path
 from pipeline.runtime.errors import InputFileError
 from pipeline.runtime.monitor import write_json
+from testing.bags import SyntheticRun, robot_names, write_synthetic_bag
 
 pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
 
@@ -124,9 +127,9 @@ def test_an_input_folder_without_bags_is_one_line(tmp_path: Path) -> None:
 
 
 def test_preview_counts_of_no_bag_are_empty() -> None:
-    assert _preview_counts(0, 12).tolist() == []
-    assert _preview_counts(3, 0).tolist() == [0, 0, 0]
-    assert _preview_counts(3, 6).sum() == 6
+    assert preview_counts(0, 12).tolist() == []
+    assert preview_counts(3, 0).tolist() == [0, 0, 0]
+    assert preview_counts(3, 6).sum() == 6
 
 
 def test_empty_bag_folders_are_named_and_counted(tmp_path: Path) -> None:
@@ -151,15 +154,14 @@ def test_empty_bag_folders_are_named_and_counted(tmp_path: Path) -> None:
     assert metrics["bags"]["used"] == 1
 
 
-def test_a_loose_mcap_copy_of_a_bag_folder_is_a_duplicate(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-                                                          ) -> None:
+def test_a_loose_mcap_copy_of_a_bag_folder_is_a_duplicate(tmp_path: Path, stage_paths: list[str]) -> None:
     bags = tmp_path / "bags"
     folders = write_bags(bags, 4)
     shutil.copy(folders[0] / "rec_00.mcap", bags / "rec_00_loose.mcap")
     shutil.copytree(folders[1], bags / "renamed")
-    monkeypatch.chdir(tmp_path)
 
-    run(config.compose([f"extract.input_dir={bags}", "extract.val_fraction=0.5", "extract.preview_frames=2"]))
+    run(config.compose([*stage_paths, f"extract.input_dir={bags}", "extract.val_fraction=0.5",
+                        "extract.preview_frames=2"]))
 
     metrics = json.loads((tmp_path / "reports/extract/metrics.json").read_text())
     assert metrics["bags"]["duplicates"] == {"rec_00_loose.mcap": "rec_00", "renamed": "rec_01"}

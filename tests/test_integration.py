@@ -118,7 +118,16 @@ def test_tiny_profile_runs_every_stage_through_dvc(tiny_run: TinyRun) -> None:
 
 def test_params_yaml_was_composed_with_the_tiny_profile(tiny_run: TinyRun) -> None:
     params = yaml.safe_load((tiny_run.repo / "params.yaml").read_text())
-    assert params["acquire"]["bags"] == 4
+    profile = yaml.safe_load((PROJECT_ROOT / "conf" / "profile" / "tiny.yaml").read_text())
+
+    def assert_within(delta: dict, composed: dict, where: str) -> None:
+        for key, value in delta.items():
+            if isinstance(value, dict):
+                assert_within(value, composed[key], f"{where}{key}.")
+            else:
+                assert composed[key] == value, f"{where}{key}"
+
+    assert_within(profile, params, "")  # every value the profile sets is the one the stages read
 
 
 def test_stage_outputs_are_the_contracts(tiny_run: TinyRun) -> None:
@@ -126,9 +135,11 @@ def test_stage_outputs_are_the_contracts(tiny_run: TinyRun) -> None:
 
     repo = tiny_run.repo
     manifest = json.loads((repo / "data" / "bags" / "manifest.json").read_text())
-    # 4 training-family bags + 2 held-out + 1 patrol loop
-    assert [bag["kind"] == "patrol" for bag in manifest["bags"]].count(True) == 1
-    assert len(manifest["bags"]) == 7
+    acquire = yaml.safe_load((repo / "params.yaml").read_text())["acquire"]
+    patrols = acquire["patrol"]["loops"] * len(acquire["patrol"]["families"])
+    # every planned recording is there: training-family bags, held-out bags and patrol loops
+    assert [bag["kind"] == "patrol" for bag in manifest["bags"]].count(True) == patrols > 0
+    assert len(manifest["bags"]) == acquire["bags"] + acquire["heldout"]["bags"] + patrols
     dataset = read_dataset(repo / "data" / "dataset.h5")
     assert len(dataset) > 0 and len(dataset.split_indices("test")) > 0
     assert (repo / "data" / "model" / "model.ts").exists()

@@ -3,7 +3,7 @@
 are mostly invalid is unknown (masked), never free; extract counts the invalid beams per bag and the
 report warns about a bag with many.
 
-The bag tests run the extract stage on synthetic bags (tests/bagfactory.py) with a 2 x 2 grid whose
+The bag tests run the extract stage on synthetic bags (testing/bags.py) with a 2 x 2 grid whose
 labels follow from the geometry: frames every 5 cm (0.5 m/s, 10 Hz), distances 0, 0.5 and 1 m, so
 the sample of anchor i at distance k is frame j = i + 10 k, placed when j < frames (past the end the
 nearest frame is >= 5 cm off, beyond the 3 cm forward tolerance).
@@ -20,21 +20,22 @@ from typing import Any
 
 import numpy as np
 import pytest
-from bagfactory import SyntheticRun, Wall, scan_ranges, write_synthetic_bag
-from reportfixtures import write_reports
 
 from pipeline.dataset.schema import Dataset, read_dataset
-from pipeline.extract import ExtractSettings, run
-from pipeline.labelling.labels import classify_beams, obstacle_table, range_edges
+from pipeline.extract import run
+from pipeline.extraction.settings import ExtractSettings
+from pipeline.labelling.labels import classify_beams, obstacle_table
 from pipeline.reporting.inputs import RunOutputs
 from pipeline.reporting.monitoring import invalid_beams, monitor_run
 from pipeline.runtime import config
 from pipeline.runtime.errors import ConfigError
+from sim.grid import range_edges
+from testing.bags import SyntheticRun, Wall, scan_ranges, write_synthetic_bag
 
 pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
 
-GRID = ("extract.positions=3", "extract.distance=1.0", "extract.ranges=2", "extract.span_deg=60",
-        "extract.threshold=1.0", "extract.tolerance.forward=0.03", "extract.sync_tolerance_s=0.02",
+GRID = ("grid.positions=3", "grid.distance=1.0", "grid.ranges=2", "grid.span_deg=60",
+        "grid.threshold=1.0", "extract.tolerance.forward=0.03", "extract.sync_tolerance_s=0.02",
         "extract.min_valid_beam_fraction=0.5", "extract.preview_frames=2")
 STEP = 0.05  # m between frames
 BEAM_DEG = -110.0 + 220.0 / 665 * np.arange(666)  # the factory's 666 beams over 220 deg, mount yaw 0
@@ -42,15 +43,15 @@ LEFT = (BEAM_DEG > 0) & (BEAM_DEG <= 30)  # range 0 of the 60 deg span (positive
 IN_SPAN = np.abs(BEAM_DEG) <= 30
 
 
-def extract(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, runs: dict[str, SyntheticRun]
+def extract(tmp_path: Path, stage_paths: list[str], runs: dict[str, SyntheticRun]
             ) -> tuple[Dataset, dict[str, Any]]:
-    """Run the extract stage on one bag per entry; the dataset and metrics.json it wrote."""
+    """Run the extract stage on one bag per entry, its outputs under `tmp_path` (`stage_paths`); the dataset
+    and metrics.json it wrote."""
     bags = tmp_path / "bags"
     for i, (name, geometry) in enumerate(runs.items()):
         write_synthetic_bag(bags, name, replace(geometry, start=10.0 * i),
                             metadata={"family": "dense", "seed": str(i)})
-    monkeypatch.chdir(tmp_path)
-    run(config.compose([f"extract.input_dir={bags}", *GRID]))
+    run(config.compose([*stage_paths, f"extract.input_dir={bags}", *GRID]))
     metrics = json.loads((tmp_path / "reports/extract/metrics.json").read_text())
     return read_dataset(tmp_path / "data/dataset.h5"), metrics
 
@@ -117,10 +118,10 @@ def test_min_valid_beam_fraction_outside_zero_one_is_a_config_error() -> None:
 
 # --- through the extract stage ---
 
-def test_a_dead_laser_gives_no_known_label_and_is_counted(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+def test_a_dead_laser_gives_no_known_label_and_is_counted(tmp_path: Path, stage_paths: list[str],
                                                           capsys: pytest.CaptureFixture[str]) -> None:
     dead = SyntheticRun(frames=30, ranges_override=lambda r: np.full_like(r, np.nan))
-    dataset, metrics = extract(tmp_path, monkeypatch, {"dead": dead, "good": SyntheticRun(frames=30)})
+    dataset, metrics = extract(tmp_path, stage_paths, {"dead": dead, "good": SyntheticRun(frames=30)})
     [warning] = [line for line in capsys.readouterr().err.splitlines() if "invalid" in line]
     assert "dead" in warning and "100% of the laser beams" in warning  # said once, for the dead bag only
 
@@ -147,7 +148,7 @@ def closer_than_range_min_is_minus_inf(geometry: SyntheticRun) -> Callable[[np.n
 
 
 def test_readings_closer_than_range_min_are_obstacles(tmp_path: Path,
-                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+                                                       stage_paths: list[str]) -> None:
     # A 2 cm post at x = 2.01 m just left of the line (y 0..2 cm); range_min 0.5 m, threshold 1 m.
     # The beam at +0.165 deg hits it at (2.01 - x_j) m (cos = 0.999996) for every frame, the beams
     # right of the line never do: the left range reads <= 1 m from x_j >= 1.05 m (j >= 21, the post
@@ -157,7 +158,7 @@ def test_readings_closer_than_range_min_are_obstacles(tmp_path: Path,
     geometry = replace(geometry, ranges_override=closer_than_range_min_is_minus_inf(geometry))
     recorded = geometry.ranges_override(np.zeros(0))
     assert np.isneginf(recorded[31:, LEFT]).any(axis=1).all() and not np.isneginf(recorded[:31]).any()
-    dataset, metrics = extract(tmp_path, monkeypatch, {"post": geometry})
+    dataset, metrics = extract(tmp_path, stage_paths, {"post": geometry})
 
     j, placed = sample_frames(40)
     expected = np.zeros((40, 3, 2), dtype=np.uint8)
@@ -169,7 +170,7 @@ def test_readings_closer_than_range_min_are_obstacles(tmp_path: Path,
     assert metrics["bags"]["invalid_beam_fraction"] == {}
 
 
-def test_a_range_mostly_invalid_is_masked_there_only(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_range_mostly_invalid_is_masked_there_only(tmp_path: Path, stage_paths: list[str]) -> None:
     # No wall: every valid beam reads +inf, every known label is free. In frames 5-9, 60% of the left
     # range's beams are NaN (too few valid); in frames 15-19, 40% (enough). A beam outside the span
     # reads NaN in every frame and counts nowhere; frames 20-21 have one 0.0 and one 12 m reading.
@@ -185,7 +186,7 @@ def test_a_range_mostly_invalid_is_masked_there_only(tmp_path: Path, monkeypatch
         ranges[20:22, right[1]] = 12.0
         return ranges
 
-    dataset, metrics = extract(tmp_path, monkeypatch, {"blind": SyntheticRun(frames=30, wall=None,
+    dataset, metrics = extract(tmp_path, stage_paths, {"blind": SyntheticRun(frames=30, wall=None,
                                                                              ranges_override=blind)})
     j, placed = sample_frames(30)
     expected = np.repeat(placed[:, :, None], 2, axis=2)
@@ -209,13 +210,14 @@ def test_the_warning_names_the_worst_bag_above_the_threshold_only() -> None:
     assert "laser driver" in finding.advice and "range_min" in finding.advice
 
 
-def test_a_dead_laser_run_warns_in_the_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_dead_laser_run_warns_in_the_report(tmp_path: Path, stage_paths: list[str],
+                                              report_outputs: Callable[..., Path]) -> None:
     checks = config.compose([]).report.checks
-    healthy = monitor_run(RunOutputs(write_reports(tmp_path / "healthy")), checks)
+    healthy = monitor_run(RunOutputs(report_outputs("healthy")), checks)
     assert "invalid laser beams" in healthy.ran and not healthy.findings
     # The extract stage's own metrics of a run with a dead laser reach the check.
     dead = SyntheticRun(frames=20, ranges_override=lambda r: np.full_like(r, np.nan))
-    extract(tmp_path, monkeypatch, {"dead": dead, "good": SyntheticRun(frames=20)})
+    extract(tmp_path, stage_paths, {"dead": dead, "good": SyntheticRun(frames=20)})
     fractions = RunOutputs(tmp_path / "reports").value("extract", "bags.invalid_beam_fraction")
     [finding] = invalid_beams(fractions, max_fraction=checks.invalid_beam_fraction)
     assert finding.check == "invalid laser beams" and "bag dead has 100.0%" in finding.observed

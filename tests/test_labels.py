@@ -4,24 +4,24 @@ were worked out by hand."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
-from bagfactory import SyntheticRun, Wall, robot_names, write_synthetic_bag
 
-from pipeline.bags.bagio import read_bag
-from pipeline.extract import ExtractSettings, label_bag
+from pipeline.bags.reader import read_bag
+from pipeline.extraction.labelling import label_bag
+from pipeline.extraction.settings import ExtractSettings
 from pipeline.labelling.labels import (
     Tolerances,
-    beam_columns,
     forward_progress,
-    label_distances,
     match_distances,
     obstacle_table,
-    range_edges,
     within_recording,
 )
+from sim.grid import beam_columns, label_distances, range_edges
+from testing.bags import Wall, robot_names
 
 TOLERANCES = Tolerances(forward=0.03, lateral=0.15, heading=math.radians(10))
 
@@ -115,11 +115,10 @@ def test_within_recording_separates_the_end_of_a_run_from_unplaced_samples() -> 
                                           [True, False, False]])  # from 0.9: only 0.1 m left
 
 
-def test_labels_and_mask_of_a_bag_equal_the_hand_computation(tmp_path: Path) -> None:
+def test_labels_and_mask_of_a_bag_equal_the_hand_computation(make_bag: Callable[..., Path]) -> None:
     drifted = {25, 26}
-    run = SyntheticRun(frames=40, wall=Wall(2.01, 0.0, 1.0), mount_yaw=0.3,
-                       drift=dict.fromkeys(drifted, 0.3), missing_scans={10})
-    bag = write_synthetic_bag(tmp_path, "straight", run)
+    bag = make_bag("straight", frames=40, wall=Wall(2.01, 0.0, 1.0), mount_yaw=0.3,
+                   drift=dict.fromkeys(drifted, 0.3), missing_scans={10})
     topics, frames = robot_names()
     settings = ExtractSettings(
         topics=topics, frames=frames, distances=label_distances(1.0, 3),

@@ -15,10 +15,10 @@ from pathlib import Path
 import h5py
 import pytest
 import torch
-from datasetfactory import write_synthetic_dataset
 
 from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, load_model
 from pipeline.runtime.errors import SchemaError
+from testing.datasets import write_synthetic_dataset
 
 pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliability.md)
 
@@ -33,8 +33,8 @@ def stage(name: str, *overrides: str, cwd: Path) -> subprocess.CompletedProcess[
 
 
 def train_args(dataset: Path, out: Path, *extra: str) -> list[str]:
-    return [*TINY_TRAIN, f"train.dataset={dataset}", f"train.model_dir={out / 'model'}",
-            f"train.reports_dir={out / 'reports'}", *extra]
+    return [*TINY_TRAIN, f"paths.dataset={dataset}", f"paths.model={out / 'model'}",
+            f"paths.reports.train={out / 'reports'}", *extra]
 
 
 def assert_one_line(result: subprocess.CompletedProcess[str], *names: str) -> str:
@@ -68,8 +68,8 @@ def test_truncated_dataset_is_named_by_train_and_evaluate(tmp_path: Path, datase
     truncated.write_bytes(data[: len(data) // 2])
     line = assert_one_line(stage("train", *train_args(truncated, tmp_path), cwd=tmp_path), str(truncated))
     assert "truncated" in line or "not a readable HDF5" in line
-    evaluate = stage("evaluate", "profile=tiny", f"evaluate.dataset={truncated}",
-                     f"evaluate.model_dir={trained / 'model'}", f"evaluate.reports_dir={tmp_path / 'ev'}",
+    evaluate = stage("evaluate", "profile=tiny", f"paths.dataset={truncated}",
+                     f"paths.model={trained / 'model'}", f"paths.reports.evaluate={tmp_path / 'ev'}",
                      cwd=tmp_path)
     assert_one_line(evaluate, str(truncated))
     assert not (tmp_path / "model").exists()  # nothing was written for a dataset that could not be read
@@ -122,8 +122,8 @@ def test_damaged_export_is_named_by_evaluate(tmp_path: Path, dataset_path: Path,
     model_dir.mkdir()
     good = (trained / "model" / EXPORT_FILE).read_bytes()
     (model_dir / EXPORT_FILE).write_bytes(good[: len(good) // 3] if damage == "truncated" else b"\x00" * 64)
-    result = stage("evaluate", "profile=tiny", f"evaluate.dataset={dataset_path}",
-                   f"evaluate.model_dir={model_dir}", f"evaluate.reports_dir={tmp_path / 'ev'}", cwd=tmp_path)
+    result = stage("evaluate", "profile=tiny", f"paths.dataset={dataset_path}",
+                   f"paths.model={model_dir}", f"paths.reports.evaluate={tmp_path / 'ev'}", cwd=tmp_path)
     assert "not a readable TorchScript export" in assert_one_line(result, str(model_dir / EXPORT_FILE))
 
 
@@ -158,7 +158,7 @@ def test_a_full_disk_under_the_model_folder_is_one_line(tmp_path: Path, dataset_
                                                         small_disk: Callable[[int], Path]) -> None:
     """Training finishes, then its model does not fit: the OSError names the model file, no temp is left."""
     disk = small_disk(64)  # holds the reports' small files, not a model of ~200 KiB
-    result = stage("train", *train_args(dataset_path, tmp_path, f"train.model_dir={disk / 'model'}"),
+    result = stage("train", *train_args(dataset_path, tmp_path, f"paths.model={disk / 'model'}"),
                    cwd=tmp_path)
     line = assert_one_line(result, str(disk / "model"))
     assert "No space left on device" in line

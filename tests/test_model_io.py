@@ -16,8 +16,8 @@ from pipeline.learning.model_io import (
     load_model,
     save_model,
 )
-from pipeline.learning.models import build_model, to_chw_float
-from pipeline.runtime.errors import SchemaError
+from pipeline.learning.models import MODELS, build_model, to_chw_float
+from pipeline.runtime.errors import ConfigError, SchemaError
 
 MODEL_CFG = {"name": "lenet", "conv_channels": [4, 8], "kernel_size": 3, "dense_units": [16], "dropout": 0.2}
 
@@ -29,6 +29,18 @@ def trained_model() -> TrainedModel:
     return TrainedModel(net=net.eval(), model_config=MODEL_CFG, image_size=(16, 20), mean=mean, std=std,
                         distances=np.linspace(0.0, 3.0, 4), range_edges=np.linspace(0.5, -0.5, 4),
                         info={"best_epoch": 3})
+
+
+
+def test_models_are_built_by_registered_name(monkeypatch: pytest.MonkeyPatch) -> None:
+    mean, std = [100.0, 110.0, 120.0], [50.0, 55.0, 60.0]
+    assert build_model(MODEL_CFG, 4, 3, (16, 20), mean, std)(torch.zeros(2, 3, 16, 20)).shape == (2, 4, 3)
+    # A new entry in the registry is all a new architecture needs; its builder gets the grid's shape.
+    monkeypatch.setitem(MODELS, "linear", lambda cfg, positions, ranges, image_size, mean, std:
+                        torch.nn.Linear(int(cfg["inputs"]), positions * ranges))
+    assert build_model({"name": "linear", "inputs": 7}, 4, 3, (16, 20), mean, std).out_features == 12
+    with pytest.raises(ConfigError, match=r"unknown model 'resnet'; registered: lenet, linear"):
+        build_model({**MODEL_CFG, "name": "resnet"}, 4, 3, (16, 20), mean, std)
 
 
 def frames(n: int = 5) -> np.ndarray:

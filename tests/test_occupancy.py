@@ -8,14 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.labelling.labels import label_distances, range_edges
 from pipeline.runtime.config import compose
-from sim.control.controllers import Motion, VersionThree, make_controller, make_memory
-from sim.control.occupancy import GridLayout, MapParams, OccupancyMap
+from sim.control.controllers import make_controller, make_memory
+from sim.control.mapped import VersionThree
+from sim.control.motion import Motion
+from sim.control.occupancy import MapParams, OccupancyMap
+from sim.grid import LabelGrid
 from sim.types import Pose2D
 
 P, R = 16, 5
-LAYOUT = GridLayout.from_edges(label_distances(3.0, P), range_edges(math.radians(58), R), 1.0)
+LAYOUT = LabelGrid.from_settings(3.0, P, "linear", math.radians(58), R, 1.0)
 PARAMS = MapParams(threshold=0.35, free_level=0.2, rows=(0, 10), cell=0.1, extent=24.0,
                    hit=1.0, miss=0.4, occupied=0.5, bounds=(-2.0, 3.0), clearance=0.45, horizon=1.5)
 MOTION = Motion(speed=0.4, gain=1.5, heading_gate=math.radians(25), max_linear=0.5, max_angular=1.0,

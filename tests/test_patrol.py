@@ -11,12 +11,13 @@ import pytest
 
 from pipeline import drive
 from pipeline.acquisition.patrol import plan_patrols, record_patrol_job
-from pipeline.bags.bagio import read_bag
-from pipeline.extract import ExtractSettings, label_bag
+from pipeline.bags.reader import read_bag
+from pipeline.extraction.labelling import label_bag
+from pipeline.extraction.settings import ExtractSettings
 from pipeline.labelling.labels import obstacle_table
 from pipeline.runtime.config import compose
 from pipeline.runtime.errors import ConfigError, SimulationError
-from sim.control.controllers import Blind, Motion
+from sim.control.motion import Blind, Motion
 from sim.rollout.patrol import Disturbance, Disturbed
 from sim.types import Pose2D
 
@@ -40,8 +41,8 @@ def test_bag_names_follow_what_shapes_a_patrol_and_only_that() -> None:
     assert plan_patrols(compose(["controller=v2"]))[0].params_hash == base  # the evaluated controller
     assert plan_patrols(compose(["acquire.patrol.driver.speed=0.3"]))[0].params_hash != base
     assert plan_patrols(compose(["acquire.patrol.disturbance.rate=0.5"]))[0].params_hash != base
-    assert plan_patrols(compose(["extract.threshold=0.8"]))[0].params_hash != base  # the driver's grid
-    assert plan_patrols(compose(["drive.loop.side=3.0"]))[0].params_hash != base
+    assert plan_patrols(compose(["grid.threshold=0.8"]))[0].params_hash != base  # the driver's grid
+    assert plan_patrols(compose(["loop.shape.side=3.0"]))[0].params_hash != base
 
 
 def test_plan_refuses_to_patrol_the_heldout_family() -> None:
@@ -52,7 +53,7 @@ def test_plan_refuses_to_patrol_the_heldout_family() -> None:
 
 
 def test_a_loop_that_cannot_be_drawn_is_a_simulation_error_naming_the_patrol(tmp_path: Path) -> None:
-    cfg = compose(["drive.loop.waypoint_clearance=5.0", "acquire.patrol.loops=1",
+    cfg = compose(["loop.shape.waypoint_clearance=5.0", "acquire.patrol.loops=1",
                    "acquire.patrol.families=[sparse]"])
     with pytest.raises(SimulationError, match=r"patrol sparse-patrol000-\w+: .*no loop"):
         record_patrol_job(plan_patrols(cfg)[0], tmp_path)

@@ -7,12 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bagfactory import robot_names
 
-from pipeline.bags.bagio import read_bag
-from pipeline.extract import ExtractSettings, label_scan_odometry, run
+from pipeline.bags.reader import read_bag
+from pipeline.extract import run
+from pipeline.extraction.labelling import label_scan_odometry
+from pipeline.extraction.settings import ExtractSettings
 from pipeline.runtime import config
 from pipeline.runtime.errors import BagError, MissingTopicError, NoUsableInputError
+from testing.bags import robot_names
 
 REAL_BAGS = Path(__file__).resolve().parents[1].parent / "shared" / "real-bags"
 TURTLEBOT = REAL_BAGS / "turtlebot4_scan_odom"
@@ -34,10 +36,10 @@ def test_turtlebot_scan_and_odometry_are_read_and_labelled() -> None:
     assert angles.min() >= -math.pi and angles.max() < math.pi  # 360 deg wraps cleanly
 
     # Nothing came closer than 1.1 m ahead in this drive: a 1.5 m threshold gives positives.
-    cfg = config.compose(["robot=turtlebot4", "extract.threshold=1.5"])
+    cfg = config.compose(["robot=turtlebot4", "grid.threshold=1.5"])
     labelled = label_scan_odometry(contents, ExtractSettings.from_cfg(cfg))
     n, positions, ranges = labelled.labels.shape
-    assert (positions, ranges) == (cfg.extract.positions, cfg.extract.ranges)
+    assert (positions, ranges) == (cfg.grid.positions, cfg.grid.ranges)
     assert n > 300  # most scans have odometry within the sync tolerance
     assert labelled.mask[:, 0].mean() > 0.9  # d = 0 is the scan itself, nearly always placed
     assert 0 < labelled.mask.mean() < 1  # real driving turns: far distances are often unknown
@@ -76,10 +78,9 @@ def test_old_ros1_format_names_the_file_and_format() -> None:
 
 
 def test_stage_over_the_real_bags_reports_each_and_fails_without_a_camera(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.chdir(tmp_path)  # outputs land here; the shared folder is only read
+        stage_paths: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(NoUsableInputError):
-        run(config.compose([f"extract.input_dir={REAL_BAGS}", "robot=turtlebot4"]))
+        run(config.compose([*stage_paths, f"extract.input_dir={REAL_BAGS}", "robot=turtlebot4"]))
     stderr = capsys.readouterr().err
     for name in ("turtlebot4_scan_odom", "two_lasers_scan_only.bag", "index_unreadable_by_rosbags.bag",
                  "old_format_v1_2.bag"):

@@ -7,11 +7,11 @@ import re
 import shutil
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 from omegaconf import DictConfig
-from reportfixtures import healthy_metrics, write_reports
 
 from pipeline import report
 from pipeline.reporting import compare as comparison
@@ -34,6 +34,7 @@ from pipeline.reporting.monitoring import (
 )
 from pipeline.runtime import config
 from pipeline.runtime.errors import PipelineError
+from testing.reports import healthy_metrics, write_reports
 
 # Captured from a real `dvc exp show --json`: a baseline and two experiments on it.
 EXP_SHOW_FIXTURE = Path(__file__).parent / "fixtures" / "dvc_exp_show.json"
@@ -41,6 +42,7 @@ SECTIONS = (
     "Run", "Monitoring warnings", "Parameters", "Dataset", "Training", "Evaluation", "Prototype tests",
     "Controller", "Stage timings and throughput",
 )
+ReportOutputs = Callable[..., Path]  # the conftest fixture `report_outputs`
 MD_LINK = re.compile(r"\]\(([^)\s]+)\)")
 TEX_LINK = re.compile(r"\\(?:includegraphics(?:\[[^\]]*\])?|href)\{([^}]+)\}")
 
@@ -51,7 +53,8 @@ def cfg() -> DictConfig:
 
 
 def _build(cfg: DictConfig, reports: Path) -> tuple[str, str]:
-    report.write_document(report.build_report(cfg, RunOutputs(reports)), reports, "report")
+    report.write_document(report.build_report(cfg, RunOutputs(reports)), reports / "report.md",
+                          reports / "report.tex")
     return (reports / "report.md").read_text(), (reports / "report.tex").read_text()
 
 
@@ -60,9 +63,9 @@ def _linked_files(md: str, tex: str) -> list[str]:
 
 
 def test_report_from_fixture_outputs_has_every_section_and_no_dead_link(
-    cfg: DictConfig, tmp_path: Path
+    cfg: DictConfig, report_outputs: ReportOutputs
 ) -> None:
-    reports = write_reports(tmp_path)
+    reports = report_outputs()
     md, tex = _build(cfg, reports)
     for title in SECTIONS:
         assert f"\n## {title}\n" in md
@@ -80,8 +83,10 @@ def test_report_from_fixture_outputs_has_every_section_and_no_dead_link(
     assert "| unknown | false |" in md and "*distances: cases*" in md  # the prototype tests and their cases
 
 
-def test_missing_figures_and_stages_are_explained_not_linked(cfg: DictConfig, tmp_path: Path) -> None:
-    reports = write_reports(tmp_path, without=["evaluate/auc_heatmap.png", "train", "drive/drive.mp4"])
+def test_missing_figures_and_stages_are_explained_not_linked(
+    cfg: DictConfig, report_outputs: ReportOutputs
+) -> None:
+    reports = report_outputs(without=["evaluate/auc_heatmap.png", "train", "drive/drive.mp4"])
     md, tex = _build(cfg, reports)
     for link in _linked_files(md, tex):
         assert (reports / link).is_file(), link
@@ -98,8 +103,8 @@ def test_empty_reports_folder_still_gives_a_report(cfg: DictConfig, tmp_path: Pa
     assert _linked_files(md, tex) == []
 
 
-def test_malformed_metrics_say_why(cfg: DictConfig, tmp_path: Path) -> None:
-    reports = write_reports(tmp_path, changes={"extract": {"labels": {"unplaced_fraction_per_distance": 3}}})
+def test_malformed_metrics_say_why(cfg: DictConfig, report_outputs: ReportOutputs) -> None:
+    reports = report_outputs(changes={"extract": {"labels": {"unplaced_fraction_per_distance": 3}}})
     (reports / "acquire" / "metrics.json").write_text("{not json")
     md, _ = _build(cfg, reports)
     assert "reports/acquire/metrics.json: not valid JSON" in md
@@ -108,20 +113,20 @@ def test_malformed_metrics_say_why(cfg: DictConfig, tmp_path: Path) -> None:
     assert f"class imbalance: {missing_key}" in md
 
 
-def test_monitoring_warnings_reach_the_report(cfg: DictConfig, tmp_path: Path) -> None:
+def test_monitoring_warnings_reach_the_report(cfg: DictConfig, report_outputs: ReportOutputs) -> None:
     val = {**healthy_metrics()["evaluate"]["val"], "nan_cells": 1, "nan_cell_list": [[0, 2]]}
-    reports = write_reports(tmp_path, changes={"acquire": {"collisions": 3}, "evaluate": {"val": val}})
+    reports = report_outputs(changes={"acquire": {"collisions": 3}, "evaluate": {"val": val}})
     md, _ = _build(cfg, reports)
     assert "3 collisions while recording" in md
     assert "1 cells of the val split have a NaN AUC (one class only): (0, 2)" in md
     overfit = [(0.5, 0.45), (0.3, 0.3), (0.2, 0.3), (0.1, 0.32), (0.05, 0.35)]
-    md, _ = _build(cfg, write_reports(tmp_path / "overfit", losses=overfit))
+    md, _ = _build(cfg, report_outputs("overfit", losses=overfit))
     assert "overfitting: the generalization error rose from 0.1 to 0.3 over the last 3 epochs" in md
 
 
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
-def test_latex_report_compiles(cfg: DictConfig, tmp_path: Path) -> None:
-    reports = write_reports(tmp_path, without=["evaluate/roc.png"])
+def test_latex_report_compiles(cfg: DictConfig, report_outputs: ReportOutputs) -> None:
+    reports = report_outputs(without=["evaluate/roc.png"])
     special = cfg.copy()
     special.report.title = r"Run #1: 50% of safe_d & {x} ~ ^ <a|b> \ é"
     _build(special, reports)
@@ -234,9 +239,16 @@ def test_underfitting() -> None:
     assert underfitting([0.5, 0.4, float("nan")], epochs=3, min_drop=0.05) == []
 
 
-def test_monitor_run_on_a_healthy_fixture_finds_nothing(cfg: DictConfig, tmp_path: Path) -> None:
-    monitoring = monitor_run(RunOutputs(write_reports(tmp_path)), cfg.report.checks)
-    assert monitoring.findings == [] and monitoring.skipped == [] and len(monitoring.ran) == 10
+def test_monitor_run_on_a_healthy_fixture_finds_nothing(
+    cfg: DictConfig, report_outputs: ReportOutputs
+) -> None:
+    monitoring = monitor_run(RunOutputs(report_outputs()), cfg.report.checks)
+    assert monitoring.findings == [] and monitoring.skipped == [] and monitoring.ran
+    # without the train stage's outputs its two checks are skipped with a reason, the others still run
+    partial = monitor_run(RunOutputs(report_outputs("no_train", without=["train"])), cfg.report.checks)
+    skipped = {line.split(":")[0] for line in partial.skipped}
+    assert skipped == {"overfitting", "underfitting"}
+    assert set(partial.ran) == set(monitoring.ran) - skipped
 
 
 # --- experiment comparison ---
@@ -278,14 +290,14 @@ def test_workspace_is_listed_only_when_there_is_nothing_else() -> None:
 
 
 def test_compare_command_writes_tables_and_takes_hydra_overrides(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, stage_paths: list[str]
 ) -> None:
-    monkeypatch.setattr(report, "REPORTS_DIR", tmp_path)
     monkeypatch.setattr(comparison, "dvc_exp_show", lambda root: json.loads(EXP_SHOW_FIXTURE.read_text()))
-    report.main(["pipeline.report", "compare", "report.title=Batch 6"])  # `compare` is no Hydra override
-    md = (tmp_path / "compare.md").read_text()
+    # `compare` is no Hydra override
+    report.main(["pipeline.report", "compare", *stage_paths, "report.title=Batch 6"])
+    md = (tmp_path / "reports" / "compare.md").read_text()
     assert md.startswith("# Batch 6: experiments") and "| lr-high (best) |" in md
-    assert "train.lr" in (tmp_path / "compare.tex").read_text()
+    assert "train.lr" in (tmp_path / "reports" / "compare.tex").read_text()
 
 
 def test_dvc_exp_show_outside_a_dvc_repository_is_a_pipeline_error(tmp_path: Path) -> None:
@@ -293,9 +305,20 @@ def test_dvc_exp_show_outside_a_dvc_repository_is_a_pipeline_error(tmp_path: Pat
         comparison.dvc_exp_show(tmp_path)
 
 
-def test_stage_command_runs_with_overrides(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    reports = write_reports(tmp_path)
-    monkeypatch.setattr(report, "REPORTS_DIR", reports)
-    monkeypatch.setattr(sys, "argv", ["pipeline.report", "report.title=Tiny run"])
+def test_stage_command_runs_with_overrides(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                           stage_paths: list[str]) -> None:
+    reports = write_reports(tmp_path)  # tmp_path/reports/<stage>: where stage_paths puts them
+    monkeypatch.setattr(sys, "argv", ["pipeline.report", *stage_paths, "report.title=Tiny run"])
     report.main(sys.argv)
-    assert (reports / "report.md").read_text().startswith("# Tiny run\n")
+    md = (reports / "report.md").read_text()
+    assert md.startswith("# Tiny run\n") and "](train/loss.png)" in md  # linked beside the report
+
+
+def test_stage_folders_are_linked_relative_to_the_report(tmp_path: Path) -> None:
+    reports = write_reports(tmp_path)
+    moved = tmp_path / "elsewhere" / "train"
+    shutil.move(reports / "train", moved)
+    outputs = RunOutputs(reports, {"train": moved})
+    assert outputs.link("train", "loss.png") == "../elsewhere/train/loss.png"
+    assert outputs.exists("train", "loss.png") and "epochs" in outputs.metrics("train")
+    assert not RunOutputs(reports).exists("train", "loss.png")

@@ -14,7 +14,7 @@ import pytest
 
 from sim.params import AcquisitionParams, RobotParams
 from sim.robot import arc
-from sim.rollout.acquisition import AcquisitionMachine, Command, Observation, ScanView, State
+from sim.rollout.acquisition import AcquisitionMachine, MachineCommand, Observation, ScanView, State
 from sim.types import Pose2D
 
 DT = 0.05
@@ -31,7 +31,7 @@ class ToyWorld:
     half: float = 10.0
     pose: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
     time: float = 0.0
-    log: list[tuple[State, Command, Pose2D]] = field(default_factory=list)
+    log: list[tuple[State, MachineCommand, Pose2D]] = field(default_factory=list)
 
     def scan(self) -> ScanView:
         a = ANGLES + self.pose.yaw
@@ -70,7 +70,7 @@ class ToyWorld:
                     return paths
             if until is not None and machine.state == until:
                 return paths
-            self.pose = arc(self.pose, command.v, command.w, DT)
+            self.pose = arc(self.pose, command.linear, command.angular, DT)
             self.time += DT
             tick += 1
         raise AssertionError(f"no result within {max_s} s; state {machine.state!r}")
@@ -101,7 +101,7 @@ def test_state0_keeps_rotating_while_conditions_fail() -> None:
     scan = world.scan()
     command = m.step(Observation(0.0, world.pose, scan))
     assert m.state == State.FIND_GOAL
-    assert command.v == 0.0 and command.w == PARAMS.turn_speed
+    assert command.linear == 0.0 and command.angular == PARAMS.turn_speed
 
 
 def test_state0_timeout_when_boxed_in() -> None:
@@ -111,7 +111,7 @@ def test_state0_timeout_when_boxed_in() -> None:
     m = machine(replace(PARAMS, timeout_s=5.0))
     world.run(m, until=State.TURN_AWAY, max_s=6.0)
     assert m.timeouts[State.FIND_GOAL] == 1
-    assert all(c.v == 0.0 for _, c, _ in world.log)  # never drove into the ring
+    assert all(c.linear == 0.0 for _, c, _ in world.log)  # never drove into the ring
 
 
 def test_goal_that_moved_is_rejected_in_state3() -> None:

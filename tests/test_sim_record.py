@@ -12,7 +12,7 @@ import yaml
 
 from sim.geometry import beam_points, corridor_length
 from sim.params import AcquisitionParams, RobotParams, WorldSpec
-from sim.rollout.acquisition import AcquisitionStalled, record
+from sim.rollout.recorder import AcquisitionStalled, record
 from sim.simulator import Simulator
 from sim.types import Recording
 

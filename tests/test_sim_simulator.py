@@ -9,10 +9,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from sim.obstacles import ObstacleSpec
 from sim.params import Randomize, RobotParams, WorldSpec
 from sim.simulator import STAMP_BASE, STAMP_PER_SEED, Simulator
 from sim.types import Pose2D
-from sim.world import ObstacleSpec
 
 ROBOT = RobotParams()
 PLAIN = WorldSpec(family="sparse", seed=5, obstacle_count=(0, 0),
@@ -43,9 +43,9 @@ def test_move_into_an_obstacle_is_refused_and_counted(box_ahead: Simulator) -> N
 def test_scan_layout_and_range_to_a_post() -> None:
     with sim_with(ObstacleSpec("cylinder", 3.0, 0.0, (0.3,))) as sim:
         scan = sim.scan()
-    assert scan.ranges.dtype == np.float32 and len(scan.ranges) == 666
-    assert scan.angle_min == pytest.approx(-math.radians(110))
-    assert scan.angle_max == pytest.approx(math.radians(110))
+    assert scan.ranges.dtype == np.float32 and len(scan.ranges) == ROBOT.laser.beams
+    assert scan.angle_min == pytest.approx(-math.radians(ROBOT.laser.fov_deg / 2))
+    assert scan.angle_max == pytest.approx(math.radians(ROBOT.laser.fov_deg / 2))
     centre = np.abs(scan.angles()) < 0.01
     assert np.allclose(scan.ranges[centre], 2.7, atol=5 * ROBOT.laser.noise_std)
     assert np.isfinite(scan.ranges).all()  # the closed arena answers every beam within 10 m
@@ -77,7 +77,7 @@ def test_camera_sees_the_floor_from_about_sixty_centimetres() -> None:
 
 def test_camera_frame_and_pixel_noise(box_ahead: Simulator) -> None:
     clean = box_ahead.camera()
-    assert clean.rgb.shape == (64, 80, 3) and clean.rgb.dtype == np.uint8
+    assert clean.rgb.shape == (ROBOT.camera.height, ROBOT.camera.width, 3) and clean.rgb.dtype == np.uint8
     assert np.array_equal(box_ahead.camera().rgb, clean.rgb)  # TinyRenderer is deterministic
     noisy_robot = replace(ROBOT, camera=replace(ROBOT.camera, noise_std=8.0))
     with sim_with(ObstacleSpec("box", 1.5, 0.0, (0.4, 2.0), rgba=RED), robot=noisy_robot) as noisy:

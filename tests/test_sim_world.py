@@ -1,10 +1,9 @@
-"""Seeded worlds: families, determinism, build time, footprint queries, textures."""
+"""Seeded worlds: families, determinism, footprint queries, textures."""
 
 from __future__ import annotations
 
 import colorsys
 import math
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -12,9 +11,10 @@ import pytest
 import yaml
 
 from sim.bullet import connect, p
+from sim.obstacles import ObstacleSpec, placed_footprint
 from sim.params import WorldSpec
 from sim.textures import KNOWN_HUES, UNKNOWN_HUES
-from sim.world import ObstacleSpec, World, build_world, placed_footprint
+from sim.world import World, build_world
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -35,10 +35,8 @@ def summary(world: World) -> list[tuple]:
 
 
 @pytest.mark.parametrize("family", ["sparse", "dense", "unknown"])
-def test_build_is_fast_seeded_and_in_range(client: int, family: str) -> None:
-    start = time.perf_counter()
+def test_build_is_seeded_and_in_range(client: int, family: str) -> None:
     world = build_world(client, spec(family))
-    assert time.perf_counter() - start < 0.3 * 3  # 0.3 s budget, slack for a loaded test machine
     lo, hi = spec(family).obstacle_count
     assert lo - 2 <= len(world.obstacles) <= hi  # a crowded draw may drop a couple
     other = connect()

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from datasetfactory import write_synthetic_dataset
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.dataset.schema import read_dataset
@@ -20,15 +19,16 @@ from pipeline.learning.training import lr_scheduler
 from pipeline.runtime import config
 from pipeline.runtime.errors import ConfigError
 from pipeline.train import fit_settings, run
+from testing.datasets import write_synthetic_dataset
 
 
 def tiny_cfg(tmp_path: Path, dataset: Path, **train: object) -> DictConfig:
     """The real composition, shrunk to a model and schedule that learn the synthetic data in seconds."""
     cfg = config.compose()
     OmegaConf.update(cfg, "model", {"conv_channels": [8, 16], "dense_units": [32]}, merge=True)
+    OmegaConf.update(cfg, "paths", {"dataset": str(dataset), "model": str(tmp_path / "model"),
+                                    "reports": {"train": str(tmp_path / "reports")}}, merge=True)
     OmegaConf.update(cfg, "train", {
-        "dataset": str(dataset), "model_dir": str(tmp_path / "model"),
-        "reports_dir": str(tmp_path / "reports"),
         "epochs": 3, "steps_per_epoch": 30, "batch_size": 32, "lr": 2e-3, "device": "cpu", **train,
     }, merge=True)
     return cfg

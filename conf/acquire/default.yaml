@@ -23,13 +23,9 @@ goal_tolerance: 0.02      # m: P_s reached (state 2)
 heading_tolerance: 0.01   # rad: facing the run, turn done (states 3, 5)
 goal_slack: 0.2           # m: state 3 drops a goal whose re-measured P_g is further than this from D
 stop_distance: 0.05       # m: state 4 aborts if anything comes this close to the front (< safe_d - radius)
-patrol:                   # waypoint loops like drive's (other seeds), driven on the laser, every step recorded
+patrol:                   # waypoint loops (the `loop` group, other seeds than drive's), driven on the laser
   loops: 80               # per family below; 0: no patrols (40 and 160 measured: 80)
   families: [sparse, dense]
-  loop: ${drive.loop}     # the loops' shape is the drive stage's: training sees the views of a drive
-  control_hz: ${drive.control_hz}
-  timeout_s: ${drive.timeout_s}
-  max_collisions: ${drive.max_collisions}
   driver:
     memory:
       clearance: 0.35     # m, drive's 0.55 less: loops pass obstacles closer, for near views at the side

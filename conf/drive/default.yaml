@@ -1,23 +1,10 @@
 # Closed-loop avoidance (thesis 4.5) on waypoint loops, and the simulation prototype tests (4.4.3).
+# The loops' shape and limits are the `loop` group (conf/loop), the laser oracle's grid the `grid` group.
 families: [sparse, dense, unknown]
 seeds: 40                 # loops per family, each driven by camera, oracle and blind (20: one loop is 5 points)
 workers: 0                # episode processes; 0 = one per core (results do not depend on it)
-model: data/model/model.ts   # the TorchScript export of the train stage
-bags: data/bags              # recorded bags, for bag_predictions.mp4
-reports_dir: reports/drive
-control_hz: 5.0           # control steps per simulated second (one camera frame each)
-timeout_s: 150.0          # simulated seconds for one lap
-max_collisions: 1         # an episode ends at its first collision: success means none
 mirror_average: false     # camera: each frame's prediction averaged with its mirror's (measured: no gain, README)
 pair_every: 5             # camera steps between (prediction, laser grid) pairs for the unknown test
-loop:                     # thesis Fig. 15: four waypoints, obstacles on the path
-  side: 3.5               # m, side of the square loop
-  waypoint_clearance: 0.8 # m from any obstacle to a waypoint
-  gap: 1.5                # m kept between obstacles, and from distractors to the straight legs
-  distractors:            # extra obstacles beside the loop (inclusive range) per family
-    sparse: [0, 1]
-    dense: [3, 5]
-    unknown: [1, 3]
 prototype:
   empty_frames: 12        # views of an empty arena
   rise: 0.5               # probability at which a row counts as rising (distances test)

@@ -1,6 +1,3 @@
-dataset: data/dataset.h5
-model_dir: data/model     # evaluates model.ts, the TorchScript export the drive stage runs
-reports_dir: reports/evaluate
 threads: 2
 batch_size: 512
 bootstrap: 200            # frame resamples for the 95 % intervals

@@ -1,11 +1,6 @@
 # Labels from laser + odometry (thesis 4.2, eq. 8-9).
-input_dir: data/bags
-distance: ${acquire.recording_distance}   # D of eq. 8
-positions: 16             # P
-spacing: linear           # linear (eq. 8) | dense_near: d_k = D (k/(P-1))^2, packed near the robot
-ranges: 5                 # R
-span_deg: ${robot.camera.hfov_deg}        # angular span split into R ranges
-threshold: 1.0            # metres: a range is 1 when a beam reads <= threshold, or -inf (< range_min)
+# The label grid itself is the `grid` group (conf/grid): the patrols and the drive stage see it too.
+input_dir: ${paths.bags}  # the bags to label: the acquire stage's, or a folder of real-robot bags
 # A range with no obstacle beam is 0 (free) only when at least this fraction of its beams read valid
 # (REP 117: +inf or within [range_min, range_max]; NaN and readings outside are invalid), else unknown.
 # 0.5: a free label claims the whole range clear, so most of it must have been seen; the majority

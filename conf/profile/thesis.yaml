@@ -6,7 +6,7 @@ acquire:
   recording_distance: 4.0
   safe_d: 0.35
   bags: 180
-extract:
+grid:
   positions: 31
   ranges: 5
 train:

@@ -1,6 +1,3 @@
-dataset: data/dataset.h5
-model_dir: data/model     # model.pt (weights + metadata) and model.ts (TorchScript export)
-reports_dir: reports/train
 loss: bce                 # bce | mse (the thesis)
 lr: 0.001                 # the peak: cosine starts here
 lr_schedule: cosine       # constant | cosine (per batch, from lr down to 0 at the last step)

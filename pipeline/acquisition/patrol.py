@@ -17,10 +17,10 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.acquisition.recording import count, save_recording, sensor_costs
-from pipeline.labelling.labels import label_distances, range_edges
 from pipeline.labelling.oracle import GridGeometry
 from pipeline.runtime.config import params_hash
 from pipeline.runtime.errors import ConfigError, SimulationError
+from sim.grid import LabelGrid
 from sim.params import FAMILIES, RobotParams, WorldSpec
 
 HELDOUT_REASON = "the held-out family is the test split; a patrol there would train on it"
@@ -57,11 +57,22 @@ def patrol_seed(seed: int, family: str, index: int) -> int:
 
 
 def label_geometry(cfg: DictConfig) -> dict[str, Any]:
-    """The grid the model will learn, as extract computes it: the oracle driver sees the same one."""
-    ex = cfg.extract
-    distances = label_distances(float(ex.distance), int(ex.positions), str(ex.spacing))
-    edges = range_edges(math.radians(float(ex.span_deg)), int(ex.ranges))
-    return {"distances": distances.tolist(), "range_edges": edges.tolist(), "threshold": float(ex.threshold)}
+    """The grid the model will learn (the `grid` group), as extract computes it: the oracle driver sees it."""
+    grid = cfg.grid
+    return LabelGrid.from_settings(float(grid.distance), int(grid.positions), str(grid.spacing),
+                                   math.radians(float(grid.span_deg)), int(grid.ranges),
+                                   float(grid.threshold)).as_dict()
+
+
+def patrol_settings(cfg: DictConfig) -> dict[str, Any]:
+    """`acquire.patrol` with the `loop` group's shape and limits under the keys the patrols have always
+    had (`loop`, `control_hz`, `timeout_s`, `max_collisions`): what each job drives by, and, less the
+    counts, what its bag's name hashes, so the names did not change when the loop became a group."""
+    patrol = OmegaConf.to_container(cfg.acquire.patrol, resolve=True)
+    loop = OmegaConf.to_container(cfg.loop, resolve=True)
+    assert isinstance(patrol, dict) and isinstance(loop, dict)
+    return {**patrol, "loop": loop["shape"], "control_hz": loop["control_hz"], "timeout_s": loop["timeout_s"],
+            "max_collisions": loop["max_collisions"]}
 
 
 def plan_patrols(cfg: DictConfig) -> list[PatrolJob]:
@@ -71,7 +82,7 @@ def plan_patrols(cfg: DictConfig) -> list[PatrolJob]:
     loops = count(cfg, "acquire.patrol.loops")
     if loops == 0:
         return []
-    patrol = OmegaConf.to_container(cfg.acquire.patrol, resolve=True)
+    patrol = patrol_settings(cfg)
     heldout = OmegaConf.select(cfg, "acquire.heldout.family", default=None)
     for family in patrol["families"]:
         if family not in FAMILIES:
@@ -107,10 +118,9 @@ def record_patrol_job(job: PatrolJob, out_dir: Path,
     base = WorldSpec.from_dict(job.world, job.world_seed)
     try:
         scenario = make_scenario(job.family, job.world_seed, base, loop)
-    except RuntimeError as exc:  # no loop fits the arena with these acquire.patrol.loop settings
+    except RuntimeError as exc:  # no loop fits the arena with these `loop.shape` settings
         raise SimulationError(f"patrol {job.bag_name(0)}: {exc}") from exc
-    geometry = GridGeometry(np.array(job.grid["distances"]), np.array(job.grid["range_edges"]),
-                            float(job.grid["threshold"]), robot.radius, robot.laser.mount_yaw)
+    geometry = GridGeometry(LabelGrid.from_dict(job.grid), robot.radius, robot.laser.mount_yaw)
     driver = patrol["driver"]
     limits = Limits(1.0 / float(patrol["control_hz"]), float(patrol["timeout_s"]),
                     int(patrol["max_collisions"]), float(driver["goal_tolerance"]))

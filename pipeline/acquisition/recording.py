@@ -12,7 +12,8 @@ from typing import Any, Protocol
 
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline.bags import bagio
+from pipeline.bags.names import FrameNames, TopicNames
+from pipeline.bags.writer import write_bag
 from pipeline.runtime.errors import ConfigError
 from sim.types import Recording
 
@@ -81,10 +82,10 @@ def save_recording(job: BagJob, index: int, recording: Recording, length_m: floa
     }
     if not (out_dir / name).exists():
         with naming_file(out_dir / name):
-            bagio.write_bag(
+            write_bag(
                 out_dir / name, camera=recording.camera, scans=recording.scans, odometry=recording.odometry,
-                ground_truth=recording.ground_truth, topics=bagio.TopicNames.from_cfg(job.topics),
-                frames=bagio.FrameNames.from_cfg(job.frames),
+                ground_truth=recording.ground_truth, topics=TopicNames.from_cfg(job.topics),
+                frames=FrameNames.from_cfg(job.frames),
                 laser_mount_yaw=float(job.robot["laser"]["mount_yaw"]),
                 metadata={k: str(entry[k]) for k in
                           ("family", "world_seed", "world_index", "recording", "kind", "params_hash")},

@@ -1,4 +1,4 @@
-"""One pass over an MCAP file with uncompressed chunks (what `bagio.write_bag` writes): the channels
+"""One pass over an MCAP file with uncompressed chunks (what `writer.write_bag` writes): the channels
 and the raw message payloads per topic, as zero-copy views into the file's bytes.
 
 rosbags parses every record through small file reads and each channel's QoS with a pure-Python

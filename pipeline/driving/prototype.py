@@ -12,11 +12,11 @@ import numpy as np
 from sklearn.metrics import roc_auc_score
 
 from pipeline.labelling.oracle import GridGeometry
-from sim.control.controllers import zone_columns, zone_means
+from sim.control.zones import zone_columns, zone_means
+from sim.obstacles import ObstacleSpec
 from sim.params import RobotParams, WorldSpec
 from sim.simulator import Simulator
 from sim.types import Pose2D
-from sim.world import ObstacleSpec
 
 Predict = Callable[[np.ndarray], np.ndarray]
 ZONES = ("left", "mid", "right")

@@ -10,7 +10,8 @@ from types import TracebackType
 import cv2
 import numpy as np
 
-from pipeline.bags.bagio import FrameNames, TopicNames, read_bag
+from pipeline.bags.names import FrameNames, TopicNames
+from pipeline.bags.reader import read_bag
 from pipeline.learning.model_io import ExportedModel
 from pipeline.runtime.atomic import publish, remove_stale_temps, temp_path
 from pipeline.runtime.errors import PipelineError

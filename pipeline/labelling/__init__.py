@@ -1,2 +1,2 @@
-"""The label grid and the labels laser and odometry give it: beams, distances, time tables and the laser
+"""The labels laser and odometry give the label grid (`sim.grid`): beams, time tables and the laser
 oracle."""

@@ -1,10 +1,7 @@
-"""Labels from laser and odometry (thesis 4.2.1-4.2.3, eq. 8-9), pure numpy: the distances d_k,
-the angular ranges, a per-scan obstacle table (with the laser readings of REP 117: -inf an obstacle
-closer than range_min, +inf no return, NaN invalid) and the matching of each anchor (camera frame) to the
-later sample (scan) that lies d_k ahead of it.
-
-Conventions: angles are counter-clockwise positive in the robot base frame (ROS), so positive is
-left; column 0 is the leftmost range and `range_edges` decrease.
+"""Labels from laser and odometry (thesis 4.2.1-4.2.3, eq. 9), pure numpy, on the grid of `sim.grid`
+(distances d_k, angular ranges, their conventions): a per-scan obstacle table (with the laser readings
+of REP 117: -inf an obstacle closer than range_min, +inf no return, NaN invalid) and the matching of each
+anchor (camera frame) to the later sample (scan) that lies d_k ahead of it.
 """
 
 from __future__ import annotations
@@ -13,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SPACINGS = ("linear", "dense_near")
+from sim.geometry import wrap_angle
+from sim.grid import beam_columns
 
 
 @dataclass(frozen=True)
@@ -26,36 +24,6 @@ class Tolerances:
 
     def as_tuple(self) -> tuple[float, float, float]:
         return (self.forward, self.lateral, self.heading)
-
-
-def label_distances(distance: float, positions: int, spacing: str = "linear") -> np.ndarray:
-    """The P distances ahead, from 0 to D.
-
-    `linear` is eq. 8, d_k = k D / (P - 1). `dense_near` is quadratic, d_k = D (k / (P - 1))^2:
-    the same end points, with positions packed near the robot where the avoidance decisions are made
-    and odometry drift is smallest.
-    """
-    if positions < 2:
-        raise ValueError(f"need at least 2 positions, got {positions}")
-    if spacing not in SPACINGS:
-        raise ValueError(f"spacing {spacing!r} unknown; expected one of {SPACINGS}")
-    fraction = np.arange(positions, dtype=np.float64) / (positions - 1)
-    return distance * (fraction if spacing == "linear" else fraction**2)
-
-
-def range_edges(span: float, ranges: int) -> np.ndarray:
-    """R + 1 edges (rad) of R equal ranges over `span` centred ahead, from left (+span/2) to right."""
-    return np.linspace(span / 2, -span / 2, ranges + 1)
-
-
-def beam_columns(beam_angles: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """Column (range) of each beam, -1 for beams outside the span; angles in [-pi, pi)."""
-    ranges = len(edges) - 1
-    width = (edges[0] - edges[-1]) / ranges
-    columns = np.floor((edges[0] - beam_angles) / width).astype(np.int64)
-    columns = np.minimum(columns, ranges - 1)  # the right edge itself belongs to the last range
-    columns[(beam_angles > edges[0]) | (beam_angles < edges[-1])] = -1
-    return columns
 
 
 INVALID_KINDS = ("nan", "below_min", "above_max")  # REP 117 readings that say nothing about the range
@@ -118,10 +86,6 @@ def obstacle_table(
     return ObstacleTable(obstacle=(hits > 0).astype(np.uint8), known=known,
                          beams=int(ranges.shape[0] * (columns >= 0).sum()),
                          invalid=invalid_beams(ranges[:, columns >= 0], range_min, range_max))
-
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
 
 
 def forward_progress(pose: np.ndarray) -> np.ndarray:

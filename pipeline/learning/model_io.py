@@ -26,10 +26,10 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from pipeline.dataset.schema import LabelGrid
 from pipeline.learning.models import build_model, to_chw_float
 from pipeline.runtime.atomic import atomic_path
 from pipeline.runtime.errors import SchemaError
+from sim.grid import GridShape
 
 MODEL_SCHEMA_VERSION = 1
 MODEL_FILE = "model.pt"   # names inside the model folder (data/model/)
@@ -43,7 +43,7 @@ JIT_DEPRECATION = r"`torch\.jit\.\w+` is deprecated"
 
 
 @dataclass
-class TrainedModel(LabelGrid):
+class TrainedModel(GridShape):
     """A network with what it needs to be used: input size, normalization and the label grid."""
 
     net: nn.Module
@@ -81,7 +81,7 @@ class Predictor(nn.Module):
 
 
 @dataclass
-class ExportedModel(LabelGrid):
+class ExportedModel(GridShape):
     """A loaded TorchScript export with its metadata; `predict` is the one call the drive stage needs."""
 
     module: torch.jit.ScriptModule

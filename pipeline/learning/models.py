@@ -3,8 +3,8 @@ from `cfg.model` (thesis 4.3, Fig. 10)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, Protocol
 
 import torch
 from torch import Tensor, nn
@@ -77,6 +77,14 @@ class LeNet(nn.Module):
         return logits.view(-1, self.positions, self.ranges)
 
 
+class ModelBuilder(Protocol):
+    """Builds one registered network from its `cfg.model` dict, the label grid's shape, the input image
+    size (height, width) and the train split's per-channel mean and std."""
+
+    def __call__(self, cfg: dict[str, Any], positions: int, ranges: int, image_size: Sequence[int],
+                 mean: Sequence[float], std: Sequence[float]) -> nn.Module: ...
+
+
 def _lenet(cfg: dict[str, Any], positions: int, ranges: int, image_size: Sequence[int],
            mean: Sequence[float], std: Sequence[float]) -> nn.Module:
     return LeNet(positions, ranges, image_size, mean, std, conv_channels=cfg["conv_channels"],
@@ -84,13 +92,16 @@ def _lenet(cfg: dict[str, Any], positions: int, ranges: int, image_size: Sequenc
                  dropout=float(cfg["dropout"]))
 
 
-MODELS: dict[str, Callable[..., nn.Module]] = {"lenet": _lenet}
+# The registry: `model.name` -> builder. A new architecture is one builder and one entry here.
+MODELS: dict[str, ModelBuilder] = {"lenet": _lenet}
 
 
 def build_model(cfg: dict[str, Any], positions: int, ranges: int, image_size: Sequence[int],
                 mean: Sequence[float], std: Sequence[float]) -> nn.Module:
-    """The network named by `cfg["name"]` (the `cfg.model` group as a plain dict)."""
+    """The network registered in `MODELS` under `cfg["name"]` (the `cfg.model` group as a plain dict);
+    an unknown name is a ConfigError listing the registered names."""
     name = cfg.get("name")
-    if name not in MODELS:
-        raise ConfigError(f"model.name: unknown model {name!r}; known: {sorted(MODELS)}")
-    return MODELS[name](cfg, positions, ranges, image_size, mean, std)
+    builder = MODELS.get(name) if isinstance(name, str) else None
+    if builder is None:
+        raise ConfigError(f"model.name: unknown model {name!r}; registered: {', '.join(sorted(MODELS))}")
+    return builder(cfg, positions, ranges, image_size, mean, std)

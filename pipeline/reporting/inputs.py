@@ -1,4 +1,5 @@
-"""Read access to the stage outputs under reports/: each stage's metrics.json and the files beside it.
+"""Read access to the stage outputs: each stage's folder (`paths.reports.<stage>`), its metrics.json and
+the files beside it.
 
 Every absence (stage not run, file or key missing, unreadable JSON) is an `InputFileError` naming the
 file, so the report can say why a section has no data instead of crashing.
@@ -8,6 +9,8 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -17,21 +20,26 @@ STAGES = ("acquire", "extract", "train", "evaluate", "drive")
 
 
 class RunOutputs:
-    """The files the stages of one run wrote under `reports_dir` (one folder per stage)."""
+    """The files the stages of one run wrote, one folder per stage: `folders[stage]`, by default
+    `reports_dir/<stage>`. `reports_dir` is where the report lies: its links are relative to it."""
 
-    def __init__(self, reports_dir: Path) -> None:
+    def __init__(self, reports_dir: Path, folders: Mapping[str, Path] | None = None) -> None:
         self.reports_dir = reports_dir
+        self.folders = {stage: reports_dir / stage for stage in STAGES} | dict(folders or {})
+
+    def path(self, stage: str, name: str) -> Path:
+        return self.folders[stage] / name
 
     def link(self, stage: str, name: str) -> str:
-        """The path of a stage file relative to the reports folder, as the report links it."""
-        return f"{stage}/{name}"
+        """The path of a stage file relative to the report's folder, as the report links it."""
+        return Path(os.path.relpath(self.path(stage, name), self.reports_dir)).as_posix()
 
     def exists(self, stage: str, name: str) -> bool:
-        return (self.reports_dir / stage / name).is_file()
+        return self.path(stage, name).is_file()
 
     def shown(self, stage: str, name: str) -> Path:
         """The path as the report prints it (`reports/train/loss.csv`), the same on every machine."""
-        return Path(self.reports_dir.name, stage, name)
+        return Path(self.reports_dir.name, self.link(stage, name))
 
     def json(self, stage: str, name: str) -> Any:
         text = self._text(stage, name)
@@ -69,7 +77,7 @@ class RunOutputs:
             raise SchemaError(self.shown(stage, name), f"not a number ({exc})", field=column) from exc
 
     def _text(self, stage: str, name: str) -> str:
-        path = self.reports_dir / stage / name
+        path = self.path(stage, name)
         if not path.is_file():
             raise InputFileError(self.shown(stage, name), f"not found; has the {stage} stage run?")
         return path.read_text(encoding="utf-8")

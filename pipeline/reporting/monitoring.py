@@ -17,7 +17,7 @@ _CELLS_NAMED = 4  # a finding names this many NaN cells, then counts the rest
 # What usually shortens each stage when it dominates the run.
 _SPEEDUPS = {
     "acquire": "raise acquire.workers, record fewer bags, or reuse the cached bags of an earlier run",
-    "extract": "lower extract.positions or the image size; extraction is per frame and per position",
+    "extract": "lower grid.positions or the image size; extraction is per frame and per position",
     "train": "lower train.steps_per_epoch or train.epochs, or train on a GPU (train.device)",
     "evaluate": "lower evaluate.bootstrap, the resamples behind the AUC intervals",
     "drive": "lower drive.seeds or drive.families",
@@ -104,7 +104,7 @@ def unknown_labels(unplaced_fraction_per_distance: Sequence[float], *, max_fract
         f"{len(high)} of {len(unplaced_fraction_per_distance)} distances have more than {max_fraction:.0%} "
         f"unknown labels where the recording went on, worst {worst:.0%} at distance index {worst_k}"
     )
-    advice = "loosen extract.tolerance or extract.sync_tolerance_s, or lower extract.positions"
+    advice = "loosen extract.tolerance or extract.sync_tolerance_s, or lower grid.positions"
     return [Finding("unknown labels", observed, advice)]
 
 
@@ -154,7 +154,7 @@ def class_imbalance(
         elif rate > high:
             findings.append(Finding(
                 "class imbalance", f"range {r} is positive in {rate:.1%} of the labels (above {high:.0%})",
-                "lower extract.threshold or use a sparser world",
+                "lower grid.threshold or use a sparser world",
             ))
     return findings
 

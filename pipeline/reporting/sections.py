@@ -17,7 +17,8 @@ from pipeline.reporting.monitoring import Monitoring, stage_wall_times
 from pipeline.runtime.errors import InputFileError
 
 PARAMETER_GROUPS = (
-    "world", "robot", "acquire", "extract", "model", "train", "evaluate", "controller", "drive", "report",
+    "world", "robot", "grid", "loop", "acquire", "extract", "model", "train", "evaluate", "controller",
+    "drive", "report", "paths",
 )
 _INLINE_LIST_LENGTH = 6  # longer lists get their own table or are only counted
 # The evaluation's split blocks and the headline mean AUC key of each (its interval: the key + `_ci95`).

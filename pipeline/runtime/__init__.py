@@ -1,2 +1,2 @@
 """What every stage runs on: the command line, the configuration and its schema, errors, monitoring,
-progress bars and atomic writes."""
+progress bars, atomic writes, CSV tables and the worker pool."""

@@ -27,7 +27,6 @@ from pipeline.runtime.errors import ConfigError
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 CONF_DIR = PROJECT_ROOT / "conf"
 PARAMS_FILE = PROJECT_ROOT / "params.yaml"
-CHECK_FILE = PROJECT_ROOT / "reports" / "params" / "valid.json"  # the `params` stage's marker
 
 
 def compose(overrides: Sequence[str] = (), conf_dir: Path = CONF_DIR) -> DictConfig:

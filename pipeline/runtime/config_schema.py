@@ -61,9 +61,9 @@ FRACTION_BELOW_ONE = Range(0, 1, high_open=True)
 # First matching pattern wins (fnmatch: `*` also spans dots), so specific names come before wildcards.
 RANGES: dict[str, Range] = {
     "seed": COUNT,
-    "extract.threshold": POSITIVE,        # metres, not a probability like the other thresholds
-    "extract.positions": Range(2),
-    "extract.ranges": AT_LEAST_ONE,
+    "grid.threshold": POSITIVE,           # metres, not a probability like the other thresholds
+    "grid.positions": Range(2),
+    "grid.ranges": AT_LEAST_ONE,
     "extract.val_fraction": FRACTION_BELOW_ONE,
     "model.dropout": FRACTION_BELOW_ONE,
     "acquire.bags_per_world": AT_LEAST_ONE,

@@ -2,11 +2,11 @@
 laser oracle, so that an obstacle that left the 58 deg view still blocks the way, and a false alarm
 the camera later sees free stops blocking it.
 
-Where a grid cell points: `grid[k, r]` is 1 when an obstacle lies within `reach` of the virtual pose
-d_k ahead, in range r. Going down a column, the first row k that rises places the obstacle at the far
-tip of that row's sector (d_k ahead, then `reach` along the range's bearing): the sector of row k - 1,
-0.2 m behind, was still free. The tips of the rows before it are seen free. Rows after it lie behind
-the obstacle and say nothing new.
+Where a grid cell points (`sim.grid.LabelGrid.tips`): `grid[k, r]` is 1 when an obstacle lies within
+the eq. 9 threshold of the virtual pose d_k ahead, in range r. Going down a column, the first row k that
+rises places the obstacle at the far tip of that row's sector (d_k ahead, then the threshold along the
+range's bearing): the sector of row k - 1, 0.2 m behind, was still free. The tips of the rows before it
+are seen free. Rows after it lie behind the obstacle and say nothing new.
 """
 
 from __future__ import annotations
@@ -18,29 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from sim.grid import LabelGrid
 from sim.params import build_dataclass
 from sim.types import Pose2D
-
-
-@dataclass(frozen=True)
-class GridLayout:
-    """Where the cells of a (P, R) grid lie: `distances` d_k ahead (m), `bearings` each range's centre
-    (rad, left positive, column 0 leftmost), `reach` the eq. 9 threshold."""
-
-    distances: np.ndarray
-    bearings: np.ndarray
-    reach: float
-
-    @classmethod
-    def from_edges(cls, distances: np.ndarray, range_edges: np.ndarray, reach: float) -> GridLayout:
-        edges = np.asarray(range_edges, dtype=np.float64)
-        return cls(np.asarray(distances, dtype=np.float64), (edges[:-1] + edges[1:]) / 2, float(reach))
-
-    def tips(self) -> tuple[np.ndarray, np.ndarray]:
-        """(P, R) robot-frame x and y of each cell's sector tip."""
-        x = self.distances[:, None] + self.reach * np.cos(self.bearings)[None, :]
-        y = np.broadcast_to(self.reach * np.sin(self.bearings)[None, :], x.shape)
-        return x, y
 
 
 @dataclass(frozen=True)
@@ -69,7 +49,7 @@ class MapParams:
 class OccupancyMap:
     """Log-odds cells in the odometry frame, updated from each grid at the pose it was seen from."""
 
-    def __init__(self, layout: GridLayout, params: MapParams) -> None:
+    def __init__(self, layout: LabelGrid, params: MapParams) -> None:
         self.params = params
         self.rows = slice(*params.rows)
         tip_x, tip_y = layout.tips()

@@ -1,8 +1,8 @@
 """The acquisition controller of thesis 4.1.3-4.1.6: a state machine that finds obstacles (or empty
-floor) and records straight runs from P_s to P_g, and `record`, which runs it in a Simulator.
+floor) and records straight runs from P_s to P_g (`sim.rollout.recorder` runs it in a Simulator).
 
 `AcquisitionMachine.step` sees only an `Observation` (odometry pose, the scan's beam points, whether
-the last move was refused) and returns a `Command`, so its transitions are testable without PyBullet.
+the last move was refused) and returns a `MachineCommand`, so its transitions are testable without PyBullet.
 Navigation runs on the odometry pose, like the real robot: P_s and P_g live in the odom frame, and
 the drift is small enough (see conf/robot) that the true path stays straight within 2 cm over D.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import ClassVar
@@ -33,8 +33,7 @@ from sim.geometry import (
     wrap_angle,
 )
 from sim.params import AcquisitionParams, RobotParams
-from sim.simulator import Simulator
-from sim.types import CameraFrame, LaserScanData, OdometryData, Pose2D, Recording
+from sim.types import Command, Pose2D
 
 HEADING_GAIN = 2.0  # rad/s per rad of heading error on straight runs
 LATERAL_GAIN = 1.0  # rad/s per metre off the line
@@ -43,7 +42,6 @@ RELOCATE_HEADINGS = np.radians(np.linspace(-100.0, 100.0, 41))  # candidate esca
 RELOCATE_MAX = 2.0  # m driven per escape
 RELOCATE_MIN = 0.3  # m: a shorter escape is not worth it, keep turning
 ARRIVED = 1e-3  # m of run left when the recording ends (the last step lands on P_g)
-STALL_TIMEOUTS = 10  # record() gives up after this many timeout_s without a finished recording
 
 
 def clamp(value: float, limit: float) -> float:
@@ -61,10 +59,6 @@ class State(IntEnum):
     RECORD = 4
     TURN_AWAY = 5
     FIND_EMPTY = 6
-
-
-class AcquisitionStalled(RuntimeError):
-    """`record` found no recording for STALL_TIMEOUTS state timeouts in a row."""
 
 
 @dataclass(frozen=True)
@@ -91,15 +85,15 @@ class Observation:
 
 
 @dataclass(frozen=True)
-class Command:
-    v: float
-    w: float
+class MachineCommand(Command):
+    """A velocity command with what to do with this tick's sensor data."""
+
     recording: bool = False  # keep this tick's sensor data
     finished: str | None = None  # the recording ends with this tick: its kind
     aborted: bool = False  # drop the recording collected so far
 
 
-STOP = Command(0.0, 0.0)
+STOP = MachineCommand(0.0, 0.0)
 
 
 @dataclass
@@ -168,7 +162,7 @@ class AcquisitionMachine:
             start = theta_alt(wrap_angle(obs.pose.yaw))
             self._turn = (start, start + angle)
 
-    def step(self, obs: Observation) -> Command:
+    def step(self, obs: Observation) -> MachineCommand:
         """Handle one tick; instantaneous transitions are followed within the same tick."""
         if self._entered is None:
             self._enter(self.state, obs)
@@ -178,7 +172,7 @@ class AcquisitionMachine:
                 return command
         raise RuntimeError(f"state machine did not settle in state {self.state!r}")
 
-    def _timeout(self, obs: Observation) -> Command | None:
+    def _timeout(self, obs: Observation) -> MachineCommand | None:
         """Every state gives up after timeout_s; a recording in progress is dropped."""
         assert self._entered is not None
         if obs.time - self._entered <= self.params.timeout_s:
@@ -187,21 +181,21 @@ class AcquisitionMachine:
         aborted = self.state == State.RECORD
         nxt = State.FIND_GOAL if self.state in (State.TURN_AWAY, State.FIND_EMPTY) else State.TURN_AWAY
         self._enter(nxt, obs)
-        return Command(0.0, 0.0, aborted=aborted)
+        return MachineCommand(0.0, 0.0, aborted=aborted)
 
     def _track_turn(self, obs: Observation) -> float:
         self._turned += abs(wrap_angle(obs.pose.yaw - self._last_yaw))
         self._last_yaw = obs.pose.yaw
         return self._turned
 
-    def _search(self) -> Command:
-        return Command(0.0, self.params.turn_speed)
+    def _search(self) -> MachineCommand:
+        return MachineCommand(0.0, self.params.turn_speed)
 
-    def _rotate(self, error: float) -> Command:
+    def _rotate(self, error: float) -> MachineCommand:
         """Turn in place by `error` (rad), at most turn_speed; the last tick lands on it exactly."""
-        return Command(0.0, clamp(error / self.dt, self.params.turn_speed))
+        return MachineCommand(0.0, clamp(error / self.dt, self.params.turn_speed))
 
-    def _find_goal(self, obs: Observation) -> Command | None:
+    def _find_goal(self, obs: Observation) -> MachineCommand | None:
         """State 0: rotate until L_0 meets conditions (1)-(3); after a full turn without one, escape."""
         turned = self._track_turn(obs)
         if obs.scan is None:
@@ -225,7 +219,7 @@ class AcquisitionMachine:
                 return None
         return self._search()
 
-    def _compute_start(self, obs: Observation) -> Command | None:
+    def _compute_start(self, obs: Observation) -> MachineCommand | None:
         """State 1: P_s (and the first P_g) to the odom frame with eq. (4)."""
         assert self._goal is not None
         self.run = _Run("obstacle", obs.pose.yaw)
@@ -241,7 +235,7 @@ class AcquisitionMachine:
         ahead = corridor_length(scan.x, scan.y, self.robot.diameter)
         return ahead < self.robot.radius + self.params.stop_distance
 
-    def _drive_to_start(self, obs: Observation) -> Command | None:
+    def _drive_to_start(self, obs: Observation) -> MachineCommand | None:
         """State 2 (and escapes from state 0): turn towards the target, drive there, stop on it."""
         dx, dy = self._target[0] - obs.pose.x, self._target[1] - obs.pose.y
         dist = math.hypot(dx, dy)
@@ -263,9 +257,9 @@ class AcquisitionMachine:
             self._enter(State.FIND_GOAL, obs)
             return None
         w = clamp(HEADING_GAIN * error, self.params.turn_speed)
-        return Command(min(self.params.speed, dist / self.dt), w)
+        return MachineCommand(min(self.params.speed, dist / self.dt), w)
 
-    def _face_obstacle(self, obs: Observation) -> Command | None:
+    def _face_obstacle(self, obs: Observation) -> MachineCommand | None:
         """State 3: face the run's heading, then fix P_g = L_0 - safe_d from a fresh scan at P_s."""
         assert self.run is not None
         error = wrap_angle(self.run.heading - obs.pose.yaw)
@@ -291,7 +285,7 @@ class AcquisitionMachine:
         self._enter(State.RECORD, obs)
         return None
 
-    def _record(self, obs: Observation) -> Command | None:
+    def _record(self, obs: Observation) -> MachineCommand | None:
         """State 4: record while driving the straight line from P_s to P_g (heading + lateral control)."""
         assert self.run is not None and self.run.start is not None
         run, p = self.run, self.params
@@ -304,15 +298,15 @@ class AcquisitionMachine:
             elif self._empty_due():
                 self.empty_pending = True
             self._enter(State.TURN_AWAY, obs)
-            return Command(0.0, 0.0, recording=True, finished=run.kind)
+            return MachineCommand(0.0, 0.0, recording=True, finished=run.kind)
         if obs.blocked or self._front_blocked(obs.scan):
             self._enter(State.TURN_AWAY, obs)
-            return Command(0.0, 0.0, aborted=True)
+            return MachineCommand(0.0, 0.0, aborted=True)
         error = wrap_angle(run.heading - obs.pose.yaw)
         w = clamp(HEADING_GAIN * error - LATERAL_GAIN * lateral, p.turn_speed)
-        return Command(min(p.speed, remaining / self.dt), w, recording=True)
+        return MachineCommand(min(p.speed, remaining / self.dt), w, recording=True)
 
-    def _turn_away(self, obs: Observation) -> Command | None:
+    def _turn_away(self, obs: Observation) -> MachineCommand | None:
         """State 5: turn by the random angle drawn on entry, controlled with eq. (6)/(7)."""
         error = turn_error(obs.pose.yaw, *self._turn)
         if abs(error) <= self.params.heading_tolerance:
@@ -320,7 +314,7 @@ class AcquisitionMachine:
             return None
         return self._rotate(error)
 
-    def _find_empty(self, obs: Observation) -> Command | None:
+    def _find_empty(self, obs: Observation) -> MachineCommand | None:
         """State 6: rotate until the corridor is clear for D + safe_d; after a full turn give up (-> 0)."""
         if self._track_turn(obs) >= 2 * math.pi:
             self._enter(State.FIND_GOAL, obs)
@@ -333,7 +327,7 @@ class AcquisitionMachine:
             return None
         return self._search()
 
-    _HANDLERS: ClassVar[dict[State, Callable[[AcquisitionMachine, Observation], Command | None]]] = {
+    _HANDLERS: ClassVar[dict[State, Callable[[AcquisitionMachine, Observation], MachineCommand | None]]] = {
         State.FIND_GOAL: _find_goal,
         State.COMPUTE_START: _compute_start,
         State.DRIVE_TO_START: _drive_to_start,
@@ -342,78 +336,3 @@ class AcquisitionMachine:
         State.TURN_AWAY: _turn_away,
         State.FIND_EMPTY: _find_empty,
     }
-
-
-def _to_world_pose(pose: Pose2D, odom: Pose2D, truth: Pose2D) -> Pose2D:
-    """An odom-frame pose in the world frame, through the odom -> world offset at (odom, truth)."""
-    x, y = to_world(to_robot((pose.x, pose.y), odom), truth)
-    return Pose2D(x, y, wrap_angle(pose.yaw - odom.yaw + truth.yaw))
-
-
-@dataclass
-class _Buffer:
-    """Sensor data of the recording in progress; `offset` = (odom, truth) at its first tick."""
-
-    offset: tuple[Pose2D, Pose2D]
-    collisions: int
-    camera: list[CameraFrame] = field(default_factory=list)
-    scans: list[LaserScanData] = field(default_factory=list)
-    odometry: list[OdometryData] = field(default_factory=list)
-    ground_truth: list[OdometryData] = field(default_factory=list)
-
-
-def record(sim: Simulator, params: AcquisitionParams, n_recordings: int,
-           rng: np.random.Generator, recorded_before: int = 0) -> Iterator[Recording]:
-    """Run the state machine in `sim` and yield each finished recording, `n_recordings` in all.
-
-    `recorded_before` counts the recordings of the worlds before this one, so that every
-    `empty_every`-th recording of the whole run is followed by an empty run (state 6), however few
-    recordings each world gets: counting per world, worlds of fewer than `empty_every` never had one.
-    An empty run due after a world's last recording opens the next world.
-
-    Control ticks at the odometry rate; scans at the laser rate when the state needs one, camera
-    frames at the camera rate and only while recording (state 4).
-    """
-    robot = sim.params
-    dt = 1.0 / robot.odometry.rate_hz
-    camera_every = max(1, round(robot.odometry.rate_hz / robot.camera.rate_hz))
-    scan_every = max(1, round(robot.odometry.rate_hz / robot.laser.rate_hz))
-    machine = AcquisitionMachine(params, robot, dt, rng, recordings=recorded_before)
-    angles: np.ndarray | None = None
-    buffer: _Buffer | None = None
-    blocked, tick, done, last_done = False, 0, 0, sim.time
-    while done < n_recordings:
-        odom = sim.odometry()
-        scan = sim.scan() if tick % scan_every == 0 and machine.needs_scan else None
-        view = None
-        if scan is not None:
-            if angles is None:
-                angles = scan.angles() + robot.laser.mount_yaw
-            view = ScanView.from_ranges(scan.ranges, angles)
-        command = machine.step(Observation(sim.time, odom.pose, view, blocked))
-        if command.recording:
-            truth = sim.ground_truth()
-            if buffer is None:
-                buffer = _Buffer((odom.pose, truth.pose), sim.collisions)
-            buffer.odometry.append(odom)
-            buffer.ground_truth.append(truth)
-            if scan is not None:
-                buffer.scans.append(scan)
-            if tick % camera_every == 0:
-                buffer.camera.append(sim.camera())
-        if command.aborted:
-            buffer = None
-        if command.finished is not None and buffer is not None:
-            run = machine.run
-            assert run is not None and run.start is not None and run.goal is not None
-            yield Recording(command.finished, buffer.camera, buffer.scans, buffer.odometry,
-                            buffer.ground_truth, _to_world_pose(run.start, *buffer.offset),
-                            _to_world_pose(run.goal, *buffer.offset), dict(machine.timeouts),
-                            sim.collisions - buffer.collisions)
-            machine.timeouts.clear()
-            buffer, done, last_done = None, done + 1, sim.time
-        if sim.time - last_done > STALL_TIMEOUTS * params.timeout_s:
-            raise AcquisitionStalled(f"no recording in {sim.time - last_done:.0f} simulated s "
-                                     f"(state {machine.state.name}, world seed {sim.world.spec.seed})")
-        blocked = sim.step(command.v, command.w, dt)
-        tick += 1

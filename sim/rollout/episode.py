@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from sim.control.controllers import Command, Controller, Point, goal_reached
+from sim.control.motion import Controller, Point, goal_reached
 from sim.geometry import to_robot
 from sim.simulator import Simulator
+from sim.types import Command
 
 Observe = Callable[[Simulator], Any]
 Perceive = Callable[[Any], "np.ndarray | None"]

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.control.controllers import Command, Controller, Point
+from sim.control.motion import Controller, Point
 from sim.rollout.episode import EpisodeResult, Limits, run_episode
 from sim.simulator import Simulator
-from sim.types import CameraFrame, LaserScanData, OdometryData, Pose2D, Recording
+from sim.types import CameraFrame, Command, LaserScanData, OdometryData, Pose2D, Recording
 
 LaserPerceive = Callable[[LaserScanData], np.ndarray]
 

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from sim.obstacles import Footprints, ObstacleSpec, placed_footprint, random_obstacle
 from sim.params import FAMILIES, WorldSpec
 from sim.types import Pose2D
-from sim.world import Footprints, ObstacleSpec, placed_footprint, random_obstacle
 
 Point = tuple[float, float]
 DRAWS = 60  # candidate obstacles per placement before the loop is redrawn (deterministic either way)
@@ -36,7 +36,7 @@ class LoopParams:
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any], family: str, robot_radius: float) -> LoopParams:
-        """One family's loop from a `drive.loop`-shaped mapping (distractors per family, default none)."""
+        """One family's loop from a `loop.shape`-shaped mapping (distractors per family, default none)."""
         distractors = cfg.get("distractors", {}).get(family, (0, 0))
         return cls(float(cfg["side"]), float(cfg["waypoint_clearance"]), float(cfg["gap"]),
                    (int(distractors[0]), int(distractors[1])), robot_radius)

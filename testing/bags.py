@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from pipeline.bags.bagio import FrameNames, TopicNames, write_bag
+from pipeline.bags.names import FrameNames, TopicNames
+from pipeline.bags.writer import write_bag
 from sim.types import CameraFrame, LaserScanData, OdometryData, Pose2D
 
 ROBOT_CONF = Path(__file__).resolve().parents[1] / "conf" / "robot"

@@ -1,311 +1,36 @@
-"""ROS bag IO: writes one ROS 2 MCAP bag per recording (atomically) and reads ROS 1 and ROS 2
-(sqlite3 or MCAP) bags into per-topic numpy series.
-
-A bag is written under `.<name>.partial/` and renamed to `<name>` only once it is complete, so a
-crashed or killed writer never leaves anything `find_bags` or `read_bag` accepts.
-"""
+"""Reading ROS 1 and ROS 2 (sqlite3 or MCAP) bags into per-topic numpy series; the bags our writer made
+take the fast path (`pipeline.bags.mcapscan` and `pipeline.bags.cdr`)."""
 
 from __future__ import annotations
 
-import hashlib
 import math
-import shutil
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
-import yaml
-from omegaconf import DictConfig
 from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
+from rosbags.rosbag2 import Writer
 
 from pipeline.bags import cdr, mcapscan
 from pipeline.bags.images import message_to_rgb, resize_to_model
+from pipeline.bags.names import (
+    HUMBLE,
+    IMAGE_TYPES,
+    ODOMETRY_TYPE,
+    ROS2_STORAGE_SUFFIXES,
+    SCAN_TYPE,
+    TF_TYPE,
+    FrameNames,
+    TopicNames,
+    bag_information,
+    is_partial,
+)
 from pipeline.runtime.errors import BagError, MessageTypeError, MissingTopicError
-from sim.types import CameraFrame, LaserScanData, OdometryData
+from sim.geometry import wrap_angle
 
-PARTIAL_SUFFIX = ".partial"
-MANIFEST = "manifest.json"  # the acquisition's list of the bags of its plan, beside them
-ROS2_STORAGE_SUFFIXES = (".mcap", ".db3")
-
-IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
-SCAN_TYPE = "sensor_msgs/msg/LaserScan"
-ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
-TF_TYPE = "tf2_msgs/msg/TFMessage"
-
-# Bags without embedded definitions (rosbag2 sqlite3 before Iron) are read with Humble's types.
-HUMBLE = get_typestore(Stores.ROS2_HUMBLE)
-_YamlLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # the C parser is ~20x faster
 RawMessages = list[tuple[str, bytes | memoryview]]  # (message type, serialized message) of one topic
-
-
-class _NamesFromConfig:
-    """`from_cfg`: one string per dataclass field, read from the config mapping of that group."""
-
-    @classmethod
-    def from_cfg(cls, names: DictConfig | Mapping[str, str]) -> Self:
-        return cls(**{key: str(names[key]) for key in cls.__dataclass_fields__})  # type: ignore[attr-defined]
-
-
-@dataclass(frozen=True)
-class TopicNames(_NamesFromConfig):
-    """Topic names of one robot (`cfg.robot.topics`)."""
-
-    image: str
-    scan: str
-    odom: str
-    ground_truth: str
-    tf_static: str
-
-
-@dataclass(frozen=True)
-class FrameNames(_NamesFromConfig):
-    """TF frame ids of one robot (`cfg.robot.frames`)."""
-
-    base: str
-    odom: str
-    world: str
-    camera: str
-    laser: str
-
-
-# --- writing ----------------------------------------------------------------------------------
-
-
-def write_bag(
-    path: Path,
-    *,
-    camera: Sequence[CameraFrame],
-    scans: Sequence[LaserScanData],
-    odometry: Sequence[OdometryData],
-    ground_truth: Sequence[OdometryData],
-    topics: TopicNames,
-    frames: FrameNames,
-    metadata: Mapping[str, str],
-    laser_mount_yaw: float = 0.0,
-) -> None:
-    """Write one recording as a ROS 2 MCAP bag folder at `path`, atomically.
-
-    Camera frames become rgb8 `sensor_msgs/msg/Image`, odometry and ground truth
-    `nav_msgs/msg/Odometry` (in `frames.odom` and `frames.world`), and `/tf_static` carries the
-    laser mount (base -> laser, yaw `laser_mount_yaw`). `metadata` (world family, seed, ...) is
-    stored as the bag's `custom_data`; `read_metadata` returns it.
-    """
-    path = Path(path)
-    if path.exists():
-        raise BagError(path, "exists already; bags are never overwritten")
-    staging = _staging_dir(path)
-    shutil.rmtree(staging, ignore_errors=True)  # left by a writer that was killed
-    staging.mkdir(parents=True)
-    inner = staging / path.name  # the MCAP file inside takes this name, so it is final already
-    try:
-        with Writer(inner, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-            for key, value in metadata.items():
-                writer.set_custom_data(str(key), str(value))
-            _write_messages(writer, camera, scans, odometry, ground_truth, topics, frames, laser_mount_yaw)
-        inner.rename(path)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-
-
-def clean_partial_bags(directory: Path) -> list[Path]:
-    """Remove the staging folders of writers that never finished; returns what was removed."""
-    removed = sorted(Path(directory).glob(f".*{PARTIAL_SUFFIX}"))
-    for partial in removed:
-        shutil.rmtree(partial, ignore_errors=True)
-    return removed
-
-
-def _staging_dir(path: Path) -> Path:
-    return path.parent / f".{path.name}{PARTIAL_SUFFIX}"
-
-
-def _write_messages(
-    writer: Writer,
-    camera: Sequence[CameraFrame],
-    scans: Sequence[LaserScanData],
-    odometry: Sequence[OdometryData],
-    ground_truth: Sequence[OdometryData],
-    topics: TopicNames,
-    frames: FrameNames,
-    laser_mount_yaw: float,
-) -> None:
-    types = HUMBLE.types
-    conn_tf = writer.add_connection(topics.tf_static, TF_TYPE, typestore=HUMBLE)
-    conn_image = writer.add_connection(topics.image, IMAGE_TYPES[0], typestore=HUMBLE)
-    conn_scan = writer.add_connection(topics.scan, SCAN_TYPE, typestore=HUMBLE)
-    conn_odom = writer.add_connection(topics.odom, ODOMETRY_TYPE, typestore=HUMBLE)
-    conn_truth = writer.add_connection(topics.ground_truth, ODOMETRY_TYPE, typestore=HUMBLE)
-    first = min((m.stamp for series in (camera, scans, odometry) for m in series[:1]), default=0.0)
-
-    mount = types["geometry_msgs/msg/TransformStamped"](
-        header=_header(first, frames.base),
-        child_frame_id=frames.laser,
-        transform=types["geometry_msgs/msg/Transform"](
-            translation=types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
-            rotation=_quaternion(laser_mount_yaw),
-        ),
-    )
-    _write(writer, conn_tf, first, types[TF_TYPE](transforms=[mount]))
-
-    image_cls = types[IMAGE_TYPES[0]]
-    for frame in camera:
-        rgb = np.ascontiguousarray(frame.rgb, dtype=np.uint8)
-        height, width = rgb.shape[:2]
-        msg = image_cls(header=_header(frame.stamp, frames.camera), height=height, width=width,
-                        encoding="rgb8", is_bigendian=0, step=3 * width, data=rgb.reshape(-1))
-        _write(writer, conn_image, frame.stamp, msg)
-
-    scan_cls = types[SCAN_TYPE]
-    for scan in scans:
-        ranges = np.asarray(scan.ranges, dtype=np.float32)
-        msg = scan_cls(
-            header=_header(scan.stamp, frames.laser),
-            angle_min=float(scan.angle_min),
-            angle_max=float(scan.angle_min + (len(ranges) - 1) * scan.angle_increment),
-            angle_increment=float(scan.angle_increment),
-            time_increment=0.0, scan_time=0.0,
-            range_min=float(scan.range_min), range_max=float(scan.range_max),
-            ranges=ranges, intensities=np.zeros(0, dtype=np.float32),
-        )
-        _write(writer, conn_scan, scan.stamp, msg)
-
-    for series, connection, parent in ((odometry, conn_odom, frames.odom),
-                                       (ground_truth, conn_truth, frames.world)):
-        for odom in series:
-            _write(writer, connection, odom.stamp, _odometry_msg(odom, parent, frames.base))
-
-
-def _write(writer: Writer, connection: Any, stamp: float, msg: object) -> None:
-    writer.write(connection, _nanoseconds(stamp), HUMBLE.serialize_cdr(msg, connection.msgtype))
-
-
-def _nanoseconds(stamp: float) -> int:
-    return round(stamp * 1e9)
-
-
-def _header(stamp: float, frame_id: str) -> object:
-    ns = _nanoseconds(stamp)
-    types = HUMBLE.types
-    return types["std_msgs/msg/Header"](
-        stamp=types["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
-        frame_id=frame_id,
-    )
-
-
-def _quaternion(yaw: float) -> object:
-    quaternion = HUMBLE.types["geometry_msgs/msg/Quaternion"]
-    return quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
-
-
-_ZERO_COVARIANCE = np.zeros(36, dtype=np.float64)
-
-
-def _odometry_msg(odom: OdometryData, parent: str, child: str) -> object:
-    types = HUMBLE.types
-    vector = types["geometry_msgs/msg/Vector3"]
-    pose = types["geometry_msgs/msg/Pose"](
-        position=types["geometry_msgs/msg/Point"](x=float(odom.pose.x), y=float(odom.pose.y), z=0.0),
-        orientation=_quaternion(float(odom.pose.yaw)),
-    )
-    twist = types["geometry_msgs/msg/Twist"](linear=vector(x=float(odom.linear), y=0.0, z=0.0),
-                                             angular=vector(x=0.0, y=0.0, z=float(odom.angular)))
-    return types[ODOMETRY_TYPE](
-        header=_header(odom.stamp, parent),
-        child_frame_id=child,
-        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=_ZERO_COVARIANCE),
-        twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=_ZERO_COVARIANCE),
-    )
-
-
-# --- finding and identifying bags --------------------------------------------------------------
-
-
-def find_bags(root: Path) -> list[Path]:
-    """Every bag candidate under `root`, sorted: ROS 1 `.bag` files, ROS 2 bag folders (or folders
-    that look like an unfinished one: storage files but no metadata.yaml) and loose `.mcap`/`.db3`
-    files. Writer staging folders (`.<name>.partial`) are never returned."""
-    return [path for path, is_bag in _walk(Path(root)) if is_bag]
-
-
-def find_empty_folders(root: Path) -> list[Path]:
-    """Folders under `root` with no bag candidate anywhere inside (e.g. a recording that never wrote a
-    file), outermost only, sorted; `find_bags` passes over them without a word."""
-    return [path for path, is_bag in _walk(Path(root)) if not is_bag]
-
-
-def _walk(root: Path) -> list[tuple[Path, bool]]:
-    """(path, True) for each bag candidate and (folder, False) for each folder holding none, in order."""
-    found: list[tuple[Path, bool]] = []
-
-    def visit(directory: Path) -> bool:
-        """Whether `directory` holds a bag candidate."""
-        any_bag = False
-        for entry in sorted(p for p in directory.iterdir() if not p.name.startswith(".")):
-            if entry.is_dir():
-                if (entry / "metadata.yaml").exists() or any(
-                        p.suffix in ROS2_STORAGE_SUFFIXES for p in entry.iterdir()):
-                    found.append((entry, True))
-                    any_bag = True
-                else:
-                    start = len(found)
-                    if visit(entry):
-                        any_bag = True
-                    else:
-                        del found[start:]  # report the outermost empty folder only
-                        found.append((entry, False))
-            elif entry.suffix == ".bag" or entry.suffix in ROS2_STORAGE_SUFFIXES:
-                found.append((entry, True))
-                any_bag = True
-        return any_bag
-
-    if root.is_dir():
-        visit(root)
-    return found
-
-
-def is_partial(path: Path) -> bool:
-    """True for a writer's staging folder or anything inside one."""
-    return any(part.startswith(".") and part.endswith(PARTIAL_SUFFIX) for part in Path(path).parts)
-
-
-def storage_files(path: Path) -> list[Path]:
-    """The files that hold a bag's messages, in name order: the file itself for a ROS 1 bag or a loose
-    `.mcap`/`.db3`; for a ROS 2 folder every file in it but `metadata.yaml` (and hidden files)."""
-    path = Path(path)
-    if not path.is_dir():
-        return [path]
-    return sorted(p for p in path.iterdir()
-                  if p.is_file() and p.name != "metadata.yaml" and not p.name.startswith("."))
-
-
-def content_hash(path: Path) -> str:
-    """sha256 of a bag's recorded messages: its storage files' bytes, in name order. Names and
-    metadata.yaml are left out, so a recording is the same bag in any packaging: a ROS 2 folder, a
-    loose copy of its `.mcap`, renamed or copied. Raises BagError for a folder without storage file."""
-    files = storage_files(path)
-    if not files:
-        raise BagError(path, "empty bag: no storage file (.mcap or .db3) in the folder")
-    digest = hashlib.sha256()
-    for file in files:
-        with file.open("rb") as stream:
-            while block := stream.read(1 << 20):
-                digest.update(block)
-    return digest.hexdigest()
-
-
-def read_metadata(path: Path) -> dict[str, str]:
-    """The bag's custom metadata (world family, seed, ...) written by `write_bag`; empty when the
-    bag has none (ROS 1, bags from other recorders)."""
-    info = _bag_information(path) or {}
-    return {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
-
-
-# --- reading -----------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -322,8 +47,7 @@ class ScanSeries:
 
     def beam_angles(self, mount_yaw: float) -> np.ndarray:
         """Beam angles in the robot base frame, wrapped to [-pi, pi)."""
-        angles = self.angle_min + self.angle_increment * np.arange(self.ranges.shape[1]) + mount_yaw
-        return (angles + np.pi) % (2 * np.pi) - np.pi
+        return wrap_angle(self.angle_min + self.angle_increment * np.arange(self.ranges.shape[1]) + mount_yaw)
 
 
 @dataclass(frozen=True)
@@ -428,7 +152,7 @@ class _OpenBag:
         if path.is_file() and path.suffix not in (".bag", *ROS2_STORAGE_SUFFIXES):
             raise BagError(path, f"unknown bag format {path.suffix!r}")
         kind = "ROS 1" if path.suffix == ".bag" else "ROS 2"
-        self.information = _bag_information(path)
+        self.information = bag_information(path)
         try:
             storage_file = _single_mcap_file(path, self.information)
             if storage_file is None or not self._scan_humble(storage_file):
@@ -502,18 +226,6 @@ def _single_mcap_file(path: Path, information: dict[str, Any] | None) -> Path | 
         return None
     storage_file = path / Path(files[0]).name
     return storage_file if storage_file.suffix == ".mcap" and storage_file.is_file() else None
-
-
-def _bag_information(path: Path) -> dict[str, Any] | None:
-    """`rosbag2_bagfile_information` of a ROS 2 bag folder; None for anything else."""
-    meta_file = Path(path) / "metadata.yaml"
-    if not meta_file.is_file():
-        return None
-    try:
-        information = yaml.load(meta_file.read_text(encoding="utf-8"), Loader=_YamlLoader)
-        return dict(information["rosbag2_bagfile_information"])
-    except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
-        raise BagError(path, f"metadata.yaml is not rosbag2 metadata ({exc})") from exc
 
 
 def _ros1_format(path: Path) -> str:
@@ -596,8 +308,7 @@ def _odometry(bag: _OpenBag, raw: RawMessages) -> tuple[OdometrySeries, int]:
             rows[i] = (_stamp(msg), position.x, position.y, q.x, q.y, q.z, q.w)
     order, dropped = _sorted_unique(rows[:, 0])
     rows = rows[order]
-    yaw = np.arctan2(2.0 * (rows[:, 6] * rows[:, 5] + rows[:, 3] * rows[:, 4]),
-                     1.0 - 2.0 * (rows[:, 4] ** 2 + rows[:, 5] ** 2))
+    yaw = quaternion_yaw(rows[:, 3], rows[:, 4], rows[:, 5], rows[:, 6])
     return OdometrySeries(stamps=rows[:, 0], pose=np.column_stack([rows[:, 1], rows[:, 2], yaw])), dropped
 
 
@@ -623,8 +334,9 @@ def _camera(bag: _OpenBag, raw: RawMessages, image_size: tuple[int, int]
     return CameraSeries(stamps=stamps[order], images=images[order], recorded_size=recorded), dropped
 
 
-def _yaw(x: float, y: float, z: float, w: float) -> float:
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+def quaternion_yaw(x: np.ndarray, y: np.ndarray, z: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Yaw (rad, about z) of (x, y, z, w) quaternions, elementwise: the heading of a planar pose."""
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y ** 2 + z ** 2))
 
 
 def _mount_yaw(bag: _OpenBag, raw: RawMessages, base: str, laser: str) -> float | None:
@@ -643,7 +355,7 @@ def _mount_yaw(bag: _OpenBag, raw: RawMessages, base: str, laser: str) -> float 
             return None
         frame, q = parent_of.pop(frame)  # pop: a cycle in a broken tree ends the walk
         rotation = _quaternion_product(q, rotation)
-    return _yaw(rotation[1], rotation[2], rotation[3], rotation[0])
+    return float(quaternion_yaw(rotation[1], rotation[2], rotation[3], rotation[0]))
 
 
 def _quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.dataset.schema import DatasetMeta, write_dataset
+from pipeline.dataset.schema import DatasetMeta
+from pipeline.dataset.writer import write_dataset
 
 BAG_SPLITS = ["train", "train", "train", "train", "val", "test"]
 BAG_FAMILIES = ["dense", "dense", "dense", "dense", "dense", "unknown"]

@@ -1,0 +1,173 @@
+"""Writing one recording as a ROS 2 MCAP bag, atomically: under `.<name>.partial/`, renamed to `<name>`
+only once complete, so a crashed or killed writer never leaves anything `find_bags` or `read_bag` accepts.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from pipeline.bags.names import (
+    HUMBLE,
+    IMAGE_TYPES,
+    ODOMETRY_TYPE,
+    PARTIAL_SUFFIX,
+    SCAN_TYPE,
+    TF_TYPE,
+    FrameNames,
+    TopicNames,
+)
+from pipeline.runtime.errors import BagError
+from sim.types import CameraFrame, LaserScanData, OdometryData
+
+
+def write_bag(
+    path: Path,
+    *,
+    camera: Sequence[CameraFrame],
+    scans: Sequence[LaserScanData],
+    odometry: Sequence[OdometryData],
+    ground_truth: Sequence[OdometryData],
+    topics: TopicNames,
+    frames: FrameNames,
+    metadata: Mapping[str, str],
+    laser_mount_yaw: float = 0.0,
+) -> None:
+    """Write one recording as a ROS 2 MCAP bag folder at `path`, atomically.
+
+    Camera frames become rgb8 `sensor_msgs/msg/Image`, odometry and ground truth
+    `nav_msgs/msg/Odometry` (in `frames.odom` and `frames.world`), and `/tf_static` carries the
+    laser mount (base -> laser, yaw `laser_mount_yaw`). `metadata` (world family, seed, ...) is
+    stored as the bag's `custom_data`; `read_metadata` returns it.
+    """
+    path = Path(path)
+    if path.exists():
+        raise BagError(path, "exists already; bags are never overwritten")
+    staging = _staging_dir(path)
+    shutil.rmtree(staging, ignore_errors=True)  # left by a writer that was killed
+    staging.mkdir(parents=True)
+    inner = staging / path.name  # the MCAP file inside takes this name, so it is final already
+    try:
+        with Writer(inner, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            for key, value in metadata.items():
+                writer.set_custom_data(str(key), str(value))
+            _write_messages(writer, camera, scans, odometry, ground_truth, topics, frames, laser_mount_yaw)
+        inner.rename(path)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def clean_partial_bags(directory: Path) -> list[Path]:
+    """Remove the staging folders of writers that never finished; returns what was removed."""
+    removed = sorted(Path(directory).glob(f".*{PARTIAL_SUFFIX}"))
+    for partial in removed:
+        shutil.rmtree(partial, ignore_errors=True)
+    return removed
+
+
+def _staging_dir(path: Path) -> Path:
+    return path.parent / f".{path.name}{PARTIAL_SUFFIX}"
+
+
+def _write_messages(
+    writer: Writer,
+    camera: Sequence[CameraFrame],
+    scans: Sequence[LaserScanData],
+    odometry: Sequence[OdometryData],
+    ground_truth: Sequence[OdometryData],
+    topics: TopicNames,
+    frames: FrameNames,
+    laser_mount_yaw: float,
+) -> None:
+    types = HUMBLE.types
+    conn_tf = writer.add_connection(topics.tf_static, TF_TYPE, typestore=HUMBLE)
+    conn_image = writer.add_connection(topics.image, IMAGE_TYPES[0], typestore=HUMBLE)
+    conn_scan = writer.add_connection(topics.scan, SCAN_TYPE, typestore=HUMBLE)
+    conn_odom = writer.add_connection(topics.odom, ODOMETRY_TYPE, typestore=HUMBLE)
+    conn_truth = writer.add_connection(topics.ground_truth, ODOMETRY_TYPE, typestore=HUMBLE)
+    first = min((m.stamp for series in (camera, scans, odometry) for m in series[:1]), default=0.0)
+
+    mount = types["geometry_msgs/msg/TransformStamped"](
+        header=_header(first, frames.base),
+        child_frame_id=frames.laser,
+        transform=types["geometry_msgs/msg/Transform"](
+            translation=types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+            rotation=_quaternion(laser_mount_yaw),
+        ),
+    )
+    _write(writer, conn_tf, first, types[TF_TYPE](transforms=[mount]))
+
+    image_cls = types[IMAGE_TYPES[0]]
+    for frame in camera:
+        rgb = np.ascontiguousarray(frame.rgb, dtype=np.uint8)
+        height, width = rgb.shape[:2]
+        msg = image_cls(header=_header(frame.stamp, frames.camera), height=height, width=width,
+                        encoding="rgb8", is_bigendian=0, step=3 * width, data=rgb.reshape(-1))
+        _write(writer, conn_image, frame.stamp, msg)
+
+    scan_cls = types[SCAN_TYPE]
+    for scan in scans:
+        ranges = np.asarray(scan.ranges, dtype=np.float32)
+        msg = scan_cls(
+            header=_header(scan.stamp, frames.laser),
+            angle_min=float(scan.angle_min),
+            angle_max=float(scan.angle_min + (len(ranges) - 1) * scan.angle_increment),
+            angle_increment=float(scan.angle_increment),
+            time_increment=0.0, scan_time=0.0,
+            range_min=float(scan.range_min), range_max=float(scan.range_max),
+            ranges=ranges, intensities=np.zeros(0, dtype=np.float32),
+        )
+        _write(writer, conn_scan, scan.stamp, msg)
+
+    for series, connection, parent in ((odometry, conn_odom, frames.odom),
+                                       (ground_truth, conn_truth, frames.world)):
+        for odom in series:
+            _write(writer, connection, odom.stamp, _odometry_msg(odom, parent, frames.base))
+
+
+def _write(writer: Writer, connection: Any, stamp: float, msg: object) -> None:
+    writer.write(connection, _nanoseconds(stamp), HUMBLE.serialize_cdr(msg, connection.msgtype))
+
+
+def _nanoseconds(stamp: float) -> int:
+    return round(stamp * 1e9)
+
+
+def _header(stamp: float, frame_id: str) -> object:
+    ns = _nanoseconds(stamp)
+    types = HUMBLE.types
+    return types["std_msgs/msg/Header"](
+        stamp=types["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
+        frame_id=frame_id,
+    )
+
+
+def _quaternion(yaw: float) -> object:
+    quaternion = HUMBLE.types["geometry_msgs/msg/Quaternion"]
+    return quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+
+
+_ZERO_COVARIANCE = np.zeros(36, dtype=np.float64)
+
+
+def _odometry_msg(odom: OdometryData, parent: str, child: str) -> object:
+    types = HUMBLE.types
+    vector = types["geometry_msgs/msg/Vector3"]
+    pose = types["geometry_msgs/msg/Pose"](
+        position=types["geometry_msgs/msg/Point"](x=float(odom.pose.x), y=float(odom.pose.y), z=0.0),
+        orientation=_quaternion(float(odom.pose.yaw)),
+    )
+    twist = types["geometry_msgs/msg/Twist"](linear=vector(x=float(odom.linear), y=0.0, z=0.0),
+                                             angular=vector(x=0.0, y=0.0, z=float(odom.angular)))
+    return types[ODOMETRY_TYPE](
+        header=_header(odom.stamp, parent),
+        child_frame_id=child,
+        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=_ZERO_COVARIANCE),
+        twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=_ZERO_COVARIANCE),
+    )

@@ -1,0 +1,73 @@
+"""The extraction's settings: the label grid, tolerances, topics and image size, read and checked once
+from the `grid`, `extract` and `robot` config groups."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline.bags.names import FrameNames, TopicNames
+from pipeline.labelling.labels import Tolerances
+from pipeline.runtime.config import params_hash
+from pipeline.runtime.errors import ConfigError
+from sim.grid import label_distances, range_edges
+
+
+@dataclass(frozen=True)
+class ExtractSettings:
+    """The parameters of labelling, read once from the config."""
+
+    topics: TopicNames
+    frames: FrameNames
+    distances: np.ndarray
+    edges: np.ndarray
+    threshold: float
+    min_valid_beam_fraction: float  # of a range's beams, for a range without obstacle to count as free
+    tolerances: Tolerances
+    sync_tolerance: float
+    image_size: tuple[int, int]  # width, height
+    default_mount_yaw: float  # used when a bag's /tf_static has no base -> laser chain
+
+    @classmethod
+    def from_cfg(cls, cfg: DictConfig) -> ExtractSettings:
+        ex, grid, robot = cfg.extract, cfg.grid, cfg.robot
+        try:
+            distances = label_distances(float(grid.distance), int(grid.positions), str(grid.spacing))
+        except ValueError as exc:
+            raise ConfigError(f"grid: {exc}") from exc
+        if int(grid.ranges) < 1:
+            raise ConfigError(f"grid.ranges must be at least 1, got {grid.ranges}")
+        min_valid = float(ex.min_valid_beam_fraction)
+        if not 0.0 <= min_valid <= 1.0:
+            raise ConfigError(f"extract.min_valid_beam_fraction must lie in [0, 1], got {min_valid}")
+        return cls(
+            topics=TopicNames.from_cfg(robot.topics),
+            frames=FrameNames.from_cfg(robot.frames),
+            distances=distances,
+            edges=range_edges(math.radians(float(grid.span_deg)), int(grid.ranges)),
+            threshold=float(grid.threshold),
+            min_valid_beam_fraction=min_valid,
+            tolerances=Tolerances(float(ex.tolerance.forward), float(ex.tolerance.lateral),
+                                  math.radians(float(ex.tolerance.heading_deg))),
+            sync_tolerance=float(ex.sync_tolerance_s),
+            image_size=(int(ex.image_width), int(ex.image_height)),
+            default_mount_yaw=float(robot.laser.mount_yaw),
+        )
+
+
+def labelling_hash(cfg: DictConfig) -> str:
+    """The dataset's `params_hash`: over the grid and the `extract` keys as one `extract` group, and the
+    robot; the same value as when the grid's keys were part of `extract`, so no dataset changes name."""
+    labelling = {"extract": {**_container(cfg.grid), **_container(cfg.extract)},
+                 "robot": _container(cfg.robot)}
+    return params_hash(OmegaConf.create(labelling), list(labelling))
+
+
+def _container(node: DictConfig) -> dict[str, Any]:
+    value = OmegaConf.to_container(node, resolve=True)
+    assert isinstance(value, dict)
+    return {str(key): item for key, item in value.items()}
