@@ -30,7 +30,7 @@ from pipeline.acquisition.recording import count, naming_file, save_recording, s
 from pipeline.bags.names import MANIFEST
 from pipeline.bags.writer import clean_partial_bags
 from pipeline.runtime.cli import run_stage
-from pipeline.runtime.config import params_hash
+from pipeline.runtime.config import container, params_hash
 from pipeline.runtime.errors import ConfigError, SimulationError
 from pipeline.runtime.monitor import StageMonitor, write_json
 from pipeline.runtime.pool import run_jobs
@@ -78,14 +78,14 @@ def plan(cfg: DictConfig) -> list[Job]:
     check_counts(cfg)
     acquire = cfg.acquire
     per_world = int(acquire.bags_per_world)
-    world = OmegaConf.to_container(cfg.world, resolve=True)
+    world = container(cfg.world)
     families = [(world, int(acquire.bags))]
-    mixed = OmegaConf.select(cfg, "acquire.mixed", default=None)
-    mixed = {} if mixed is None else OmegaConf.to_container(mixed, resolve=True)
+    mixed_cfg = OmegaConf.select(cfg, "acquire.mixed", default=None)
+    mixed = {} if mixed_cfg is None else container(mixed_cfg)
     heldout = OmegaConf.select(cfg, "acquire.heldout", default=None)
     extra = [(f"acquire.mixed.{family}", {**changes, "family": family}) for family, changes in mixed.items()]
     if heldout is not None:
-        extra.append(("acquire.heldout", OmegaConf.to_container(heldout, resolve=True)))
+        extra.append(("acquire.heldout", container(heldout)))
     for key, changes in extra:
         # A family recorded alongside takes the training world's settings, only the keys it names change.
         family_cfg = {**world, **{k: v for k, v in changes.items() if k != "bags"}}
@@ -93,8 +93,8 @@ def plan(cfg: DictConfig) -> list[Job]:
             raise ConfigError(f"{key}: family {family_cfg['family']!r} is already recorded by the plan")
         if int(changes["bags"]) > 0:
             families.append((family_cfg, int(changes["bags"])))
-    robot = OmegaConf.to_container(cfg.robot, resolve=True)
-    acquisition = OmegaConf.to_container(acquire, resolve=True)
+    robot = container(cfg.robot)
+    acquisition = container(acquire)
     jobs = []
     for family_cfg, bags in families:
         family = str(family_cfg["family"])

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from pipeline.bags.images import resize_to_model
 from pipeline.bags.names import FrameNames, TopicNames, find_bags
@@ -26,6 +26,7 @@ from pipeline.driving.video import write_bag_video, write_drive_video
 from pipeline.labelling.oracle import GridGeometry
 from pipeline.learning.model_io import EXPORT_FILE, ExportedModel, load_export
 from pipeline.runtime.cli import run_stage
+from pipeline.runtime.config import container
 from pipeline.runtime.csvfile import write_csv
 from pipeline.runtime.errors import ConfigError, InputFileError
 from pipeline.runtime.monitor import StageMonitor, write_json
@@ -199,8 +200,8 @@ def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
 
 def make_context(cfg: DictConfig, model_path: Path) -> Context:
     drive, loop_cfg = cfg.drive, cfg.loop
-    controller = OmegaConf.to_container(cfg.controller, resolve=True)
-    loop = OmegaConf.to_container(loop_cfg.shape, resolve=True)
+    controller = container(cfg.controller)
+    loop = container(loop_cfg.shape)
     loops = {family: LoopParams.from_dict(loop, family, float(cfg.robot.diameter) / 2) for family in FAMILIES}
     return Context(
         model_path=model_path,
@@ -212,7 +213,7 @@ def make_context(cfg: DictConfig, model_path: Path) -> Context:
         controller=controller,
         threshold=float(cfg.grid.threshold),
         pair_every=int(drive.pair_every),
-        prototype=OmegaConf.to_container(drive.prototype, resolve=True),
+        prototype=container(drive.prototype),
         seed=int(cfg.seed),
         mirror_average=bool(drive.mirror_average),
     )

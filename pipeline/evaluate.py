@@ -164,7 +164,7 @@ def _number(value: float) -> float | None:
     return round(float(value), 6) if np.isfinite(value) else None
 
 
-def _numbers(values: np.ndarray) -> list:
+def _numbers(values: np.ndarray) -> list[Any]:
     return [_numbers(v) if np.ndim(v) else _number(v) for v in values]
 
 

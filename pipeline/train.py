@@ -4,12 +4,13 @@ loss curves and metrics in `paths.reports.train` (thesis 4.3, 4.4.2). Selection 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from pipeline.dataset.schema import DatasetMeta, read_dataset
 from pipeline.learning.augment import Augmentation
@@ -20,6 +21,7 @@ from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, TrainedModel, ex
 from pipeline.learning.models import build_model
 from pipeline.learning.training import SCHEDULES, SELECTIONS, EpochRecord, FitResult, FitSettings, fit
 from pipeline.runtime.cli import run_stage
+from pipeline.runtime.config import container
 from pipeline.runtime.csvfile import write_csv
 from pipeline.runtime.errors import ConfigError, NoUsableInputError
 from pipeline.runtime.monitor import StageMonitor, write_json
@@ -52,7 +54,7 @@ def fit_settings(tcfg: DictConfig) -> FitSettings:
         loss=str(tcfg.loss), lr=float(tcfg.lr), lr_schedule=str(tcfg.lr_schedule),
         batch_size=int(tcfg.batch_size), epochs=int(tcfg.epochs),
         steps_per_epoch=int(tcfg.steps_per_epoch), select_on=str(tcfg.select_on),
-        augmentation=Augmentation.from_dict(OmegaConf.to_container(tcfg.augment)),
+        augmentation=Augmentation.from_dict(container(tcfg.augment, resolve=False)),
         eval_batch_size=int(tcfg.eval_batch_size),
     )
 
@@ -76,8 +78,8 @@ def run(cfg: DictConfig) -> None:
         frames = Frames.from_dataset(dataset, device)
         train_idx, val_idx = (torch.from_numpy(i).to(device) for i in (train_np, val_np))
         mean, std = channel_stats(frames.images, train_idx)
-        model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
-        image_size = tuple(dataset.images.shape[1:3])
+        model_cfg = container(cfg.model)
+        image_size = frames.frame_shape[:2]
         network = (int(cfg.seed), model_cfg, dataset.meta, image_size, mean, std, device)
         lr_range = None
         if tcfg.lr_range_test:
@@ -102,14 +104,16 @@ def run(cfg: DictConfig) -> None:
     write_json(reports / "metrics.json", metrics)
 
 
-def seeded_network(seed: int, model_cfg: dict, meta: DatasetMeta, image_size: tuple[int, int],
+def seeded_network(seed: int, model_cfg: dict[str, Any], meta: DatasetMeta, image_size: tuple[int, int],
                    mean: list[float], std: list[float],
                    device: torch.device) -> tuple[torch.nn.Module, torch.Generator]:
     """A fresh network and the generator of its batches and augmentation, identical for the same seed
     whatever ran before (so the lr range test leaves training unchanged)."""
     torch.manual_seed(seed)  # weight init and dropout
     net = build_model(model_cfg, meta.positions, meta.ranges, image_size, mean, std)
-    return net.to(device, memory_format=torch.channels_last), torch.Generator(device).manual_seed(seed)
+    # Module.to takes memory_format (documented), but torch's overloads leave it out.
+    net = net.to(device, memory_format=torch.channels_last)  # type: ignore[call-overload]
+    return net, torch.Generator(device).manual_seed(seed)
 
 
 def train_with_progress(net: torch.nn.Module, frames: Frames, train_idx: torch.Tensor, val_idx: torch.Tensor,
@@ -168,7 +172,7 @@ def write_lr_range(reports: Path, result: LRRange) -> None:
 
 
 def training_metrics(result: FitResult, settings: FitSettings, device: torch.device, n_train: int, n_val: int,
-                     lr_range: LRRange | None, monitor: StageMonitor) -> dict:
+                     lr_range: LRRange | None, monitor: StageMonitor) -> dict[str, Any]:
     last = result.history[-1]
     metrics = {
         "best_epoch": result.best_epoch,

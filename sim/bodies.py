@@ -4,6 +4,7 @@ cylinders, prisms, compounds) for the camera."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -80,7 +81,7 @@ def _compound_visual(client: int, spec: ObstacleSpec) -> int:
                                     rgbaColors=[spec.rgba, second], visualFramePositions=positions, **kw)
 
 
-def _prism_mesh(radius: float, sides: int, height: float) -> dict:
+def _prism_mesh(radius: float, sides: int, height: float) -> dict[str, Any]:
     """Flat-shaded n-gon prism (sides + top) with per-face normals and UVs, base at z = 0."""
     ring = regular_polygon(radius, sides)
     verts: list[list[float]] = []

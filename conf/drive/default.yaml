@@ -3,7 +3,8 @@
 families: [sparse, dense, unknown]
 seeds: 40                 # loops per family, each driven by camera, oracle and blind (20: one loop is 5 points)
 workers: 0                # episode processes; 0 = one per core (results do not depend on it)
-mirror_average: false     # camera: each frame's prediction averaged with its mirror's (measured: no gain, README)
+mirror_average: false     # camera: each frame's prediction averaged with its mirror's (measured: no gain,
+                          # docs/experiments.md "The training schedule")
 pair_every: 5             # camera steps between (prediction, laser grid) pairs for the unknown test
 prototype:
   empty_frames: 12        # views of an empty arena

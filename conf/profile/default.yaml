@@ -1,2 +1,2 @@
 # @package _global_
-# The default run: `dvc repro` in about 25 minutes on an idle 2-core machine (measured 2026-12-13). No deltas.
+# The default run (`dvc repro`; its time: docs/experiments.md "Stage times of the default run"). No deltas.

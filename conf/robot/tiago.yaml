@@ -12,7 +12,7 @@ camera:
   # tilts), the bottom row meets the floor at height / tan(pitch + vfov/2) = 0.60 m and the top
   # row at 5.1 m, beyond the labels' reach (D + threshold = 4 m). At 20 deg the floor began at
   # 1.04 m, so an obstacle within the row-0 threshold (1 m) never showed where it stands; 35 deg
-  # raised the drives' row-0 AUC from 0.88 to 0.96 (sparse, README "Driving").
+  # raised the drives' row-0 AUC from 0.88 to 0.96 (sparse, docs/experiments.md "What the camera gets wrong").
   pitch_deg: 35.0
   near: 0.05
   far: 12.0

@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.acquisition.recording import count, save_recording, sensor_costs
 from pipeline.labelling.oracle import GridGeometry
-from pipeline.runtime.config import params_hash
+from pipeline.runtime.config import container, params_hash
 from pipeline.runtime.errors import ConfigError, SimulationError
 from sim.grid import LabelGrid
 from sim.params import FAMILIES, RobotParams, WorldSpec
@@ -68,9 +68,7 @@ def patrol_settings(cfg: DictConfig) -> dict[str, Any]:
     """`acquire.patrol` with the `loop` group's shape and limits under the keys the patrols have always
     had (`loop`, `control_hz`, `timeout_s`, `max_collisions`): what each job drives by, and, less the
     counts, what its bag's name hashes, so the names did not change when the loop became a group."""
-    patrol = OmegaConf.to_container(cfg.acquire.patrol, resolve=True)
-    loop = OmegaConf.to_container(cfg.loop, resolve=True)
-    assert isinstance(patrol, dict) and isinstance(loop, dict)
+    patrol, loop = container(cfg.acquire.patrol), container(cfg.loop)
     return {**patrol, "loop": loop["shape"], "control_hz": loop["control_hz"], "timeout_s": loop["timeout_s"],
             "max_collisions": loop["max_collisions"]}
 
@@ -89,8 +87,7 @@ def plan_patrols(cfg: DictConfig) -> list[PatrolJob]:
             raise ConfigError(f"acquire.patrol.families: {family!r} is not one of {FAMILIES}")
         if family == heldout:
             raise ConfigError(f"acquire.patrol.families: {family!r}: {HELDOUT_REASON}")
-    world = OmegaConf.to_container(cfg.world, resolve=True)
-    robot = OmegaConf.to_container(cfg.robot, resolve=True)
+    world, robot = container(cfg.world), container(cfg.robot)
     grid = label_geometry(cfg)
     jobs = []
     for family in patrol["families"]:

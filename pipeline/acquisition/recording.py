@@ -19,15 +19,23 @@ from sim.types import Recording
 
 
 class BagJob(Protocol):
-    """An acquire job: where its bags come from and what they are called."""
+    """An acquire job: where its bags come from and what they are called (read-only, so the frozen job
+    dataclasses satisfy it)."""
 
-    family: str
-    world_index: int
-    world_seed: int
-    params_hash: str
-    robot: dict[str, Any]
-    topics: dict[str, str]
-    frames: dict[str, str]
+    @property
+    def family(self) -> str: ...
+    @property
+    def world_index(self) -> int: ...
+    @property
+    def world_seed(self) -> int: ...
+    @property
+    def params_hash(self) -> str: ...
+    @property
+    def robot(self) -> dict[str, Any]: ...
+    @property
+    def topics(self) -> dict[str, str]: ...
+    @property
+    def frames(self) -> dict[str, str]: ...
 
     def bag_name(self, recording: int) -> str: ...
 

@@ -246,7 +246,7 @@ def _describe(exc: BaseException) -> str:
 
 
 def _check_topics(path: Path, present: dict[str, str], topics: TopicNames, with_camera: bool) -> None:
-    wanted = [(topics.scan, (SCAN_TYPE,)), (topics.odom, (ODOMETRY_TYPE,))]
+    wanted: list[tuple[str, tuple[str, ...]]] = [(topics.scan, (SCAN_TYPE,)), (topics.odom, (ODOMETRY_TYPE,))]
     if with_camera:
         wanted.insert(0, (topics.image, IMAGE_TYPES))
     for topic, types in wanted:

@@ -8,7 +8,7 @@ import math
 import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -25,6 +25,9 @@ from pipeline.bags.names import (
 )
 from pipeline.runtime.errors import BagError
 from sim.types import CameraFrame, LaserScanData, OdometryData
+
+if TYPE_CHECKING:  # rosbags declares its message protocol for type checkers only
+    from rosbags.typesys.store import Msg
 
 
 def write_bag(
@@ -131,7 +134,7 @@ def _write_messages(
             _write(writer, connection, odom.stamp, _odometry_msg(odom, parent, frames.base))
 
 
-def _write(writer: Writer, connection: Any, stamp: float, msg: object) -> None:
+def _write(writer: Writer, connection: Any, stamp: float, msg: Msg) -> None:
     writer.write(connection, _nanoseconds(stamp), HUMBLE.serialize_cdr(msg, connection.msgtype))
 
 
@@ -139,7 +142,7 @@ def _nanoseconds(stamp: float) -> int:
     return round(stamp * 1e9)
 
 
-def _header(stamp: float, frame_id: str) -> object:
+def _header(stamp: float, frame_id: str) -> Msg:
     ns = _nanoseconds(stamp)
     types = HUMBLE.types
     return types["std_msgs/msg/Header"](
@@ -148,7 +151,7 @@ def _header(stamp: float, frame_id: str) -> object:
     )
 
 
-def _quaternion(yaw: float) -> object:
+def _quaternion(yaw: float) -> Msg:
     quaternion = HUMBLE.types["geometry_msgs/msg/Quaternion"]
     return quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
@@ -156,7 +159,7 @@ def _quaternion(yaw: float) -> object:
 _ZERO_COVARIANCE = np.zeros(36, dtype=np.float64)
 
 
-def _odometry_msg(odom: OdometryData, parent: str, child: str) -> object:
+def _odometry_msg(odom: OdometryData, parent: str, child: str) -> Msg:
     types = HUMBLE.types
     vector = types["geometry_msgs/msg/Vector3"]
     pose = types["geometry_msgs/msg/Pose"](

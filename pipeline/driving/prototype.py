@@ -95,6 +95,7 @@ def score_ranges(predictions: np.ndarray, truths: np.ndarray, scenes: list[Scene
     grid's zone means are listed beside, to show the scene is one the labels can tell apart)."""
     cases = []
     for prediction, truth, scene in zip(predictions, truths, scenes, strict=True):
+        assert scene.post is not None, "every range scene has a post"
         x, y = scene.post
         expected = ZONES[1] if abs(y) < 1e-9 else ZONES[0] if y > 0 else ZONES[2]
         means = zone_means(prediction)

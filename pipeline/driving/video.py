@@ -38,7 +38,7 @@ class Mp4Writer:
     def write(self, rgb: np.ndarray) -> None:
         if self._writer is None:
             height, width = rgb.shape[:2]
-            self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*"mp4v"), self.fps,
+            self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter.fourcc(*"mp4v"), self.fps,
                                            (width, height))
             if not self._writer.isOpened():
                 raise PipelineError(f"{self.path}: cv2 cannot open an mp4v writer")

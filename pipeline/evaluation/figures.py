@@ -49,12 +49,12 @@ def plot_auc_heatmaps(path: Path, grids: dict[str, np.ndarray], distances: np.nd
     """One annotated AUC grid per split; NaN cells (one class or no known label) hatched and named."""
     fig = Figure(figsize=(4.2 * len(grids) + 0.8, 0.3 * len(distances) + 2.0), layout="constrained")
     axes = fig.subplots(1, len(grids), squeeze=False)[0]
-    image = None
+    images = []
     for ax, (name, auc) in zip(axes, grids.items(), strict=True):
-        image = _grid(ax, auc, np.isfinite(auc), distances, range_edges, annotate=True, cmap="RdYlGn")
+        images.append(_grid(ax, auc, np.isfinite(auc), distances, range_edges, annotate=True, cmap="RdYlGn"))
         ax.set(title=f"AUC, {name} (mean {np.nanmean(auc):.3f})" if np.isfinite(auc).any() else name,
                xlabel="range (centre angle, + = left)", ylabel="distance (m)")
-    fig.colorbar(image, ax=list(axes), shrink=0.8, label="ROC AUC (hatched: undefined)")
+    fig.colorbar(images[-1], ax=list(axes), shrink=0.8, label="ROC AUC (hatched: undefined)")
     fig.savefig(path, dpi=130)
 
 

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.bags.names import FrameNames, TopicNames
 from pipeline.labelling.labels import Tolerances
-from pipeline.runtime.config import params_hash
+from pipeline.runtime.config import container, params_hash
 from pipeline.runtime.errors import ConfigError
 from sim.grid import label_distances, range_edges
 
@@ -62,12 +61,5 @@ class ExtractSettings:
 def labelling_hash(cfg: DictConfig) -> str:
     """The dataset's `params_hash`: over the grid and the `extract` keys as one `extract` group, and the
     robot; the same value as when the grid's keys were part of `extract`, so no dataset changes name."""
-    labelling = {"extract": {**_container(cfg.grid), **_container(cfg.extract)},
-                 "robot": _container(cfg.robot)}
+    labelling = {"extract": {**container(cfg.grid), **container(cfg.extract)}, "robot": container(cfg.robot)}
     return params_hash(OmegaConf.create(labelling), list(labelling))
-
-
-def _container(node: DictConfig) -> dict[str, Any]:
-    value = OmegaConf.to_container(node, resolve=True)
-    assert isinstance(value, dict)
-    return {str(key): item for key, item in value.items()}

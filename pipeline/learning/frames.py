@@ -42,6 +42,12 @@ class Frames:
     def from_dataset(cls, dataset: Dataset, device: torch.device) -> Frames:
         return cls(*(torch.from_numpy(a).to(device) for a in (dataset.images, dataset.labels, dataset.mask)))
 
+    @property
+    def frame_shape(self) -> tuple[int, int, int]:
+        """(H, W, 3) of one frame."""
+        _, height, width, channels = self.images.shape
+        return height, width, channels
+
     def batch(self, index: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Images uint8 (B, H, W, 3), labels and mask of the frames `index`."""
         return self.images[index], self.labels[index], self.mask[index]

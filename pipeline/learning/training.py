@@ -78,7 +78,7 @@ def lr_scheduler(optimizer: torch.optim.Optimizer, schedule: str,
 
 def train_steps(net: nn.Module, optimizer: torch.optim.Optimizer, frames: Frames, sampler: BatchSampler,
                 augmenter: Augmenter, loss_kind: str, steps: int,
-                on_step: Callable[[int], None] = lambda n: None,
+                on_step: Callable[[int], object] = lambda n: None,
                 scheduler: torch.optim.lr_scheduler.LRScheduler | None = None) -> float:
     """`steps` optimizer steps; returns the mean batch loss (synchronized once, not per step)."""
     net.train()
@@ -116,14 +116,14 @@ def validate(net: nn.Module, frames: Frames, indices: Tensor, settings: FitSetti
 
 
 def fit(net: nn.Module, frames: Frames, train_idx: Tensor, val_idx: Tensor, settings: FitSettings,
-        generator: torch.Generator, on_step: Callable[[int], None] = lambda n: None,
+        generator: torch.Generator, on_step: Callable[[int], object] = lambda n: None,
         on_epoch: Callable[[EpochRecord], None] = lambda r: None) -> FitResult:
     """Train for `epochs` x `steps_per_epoch` batches; keep the epoch best by `select_on` on val
     (a NaN score, e.g. no val cell with both classes, never counts as an improvement)."""
     optimizer = torch.optim.Adam(net.parameters(), lr=settings.lr)
     scheduler = lr_scheduler(optimizer, settings.lr_schedule, settings.epochs * settings.steps_per_epoch)
     sampler = BatchSampler(train_idx, settings.batch_size, generator)
-    augmenter = Augmenter(settings.augmentation, tuple(frames.images.shape[1:]), settings.batch_size,
+    augmenter = Augmenter(settings.augmentation, frames.frame_shape, settings.batch_size,
                           generator)
     by_auc = settings.select_on == "val_auc"
     history: list[EpochRecord] = []

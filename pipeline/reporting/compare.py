@@ -15,7 +15,7 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from pipeline.reporting.document import Document, Note, Paragraph, Section, Table, fmt
+from pipeline.reporting.document import Block, Document, Note, Paragraph, Section, Table, fmt
 from pipeline.reporting.inputs import flatten, lookup
 from pipeline.runtime.errors import PipelineError
 
@@ -134,7 +134,7 @@ def comparison_document(exp_show: list[dict[str, Any]], cfg: DictConfig) -> Docu
     if not experiments:
         note = Note("dvc exp show lists no experiment with data.")
         return Document(title, [Section("Experiments", [note])])
-    blocks = [
+    blocks: list[Block] = [
         Paragraph(
             f"{len(experiments)} run{'' if len(experiments) == 1 else 's'}. Only the parameters that differ "
             "between them are shown; frames kept is the dataset size after extraction, the success rates "

@@ -9,11 +9,12 @@ import re
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from pipeline.reporting.document import Block, Bullets, Figure, FileLink, Note, Paragraph, Section, Table, fmt
 from pipeline.reporting.inputs import STAGES, RunOutputs, flatten, lookup
 from pipeline.reporting.monitoring import Monitoring, stage_wall_times
+from pipeline.runtime.config import container
 from pipeline.runtime.errors import InputFileError
 
 PARAMETER_GROUPS = (
@@ -32,8 +33,7 @@ def identity_section(identity: Sequence[tuple[str, str]]) -> Section:
 
 def parameters_section(cfg: DictConfig) -> Section:
     """Every parameter of the run, grouped as in params.yaml; top-level values (the seed) come first."""
-    params = OmegaConf.to_container(cfg, resolve=True)
-    assert isinstance(params, dict)
+    params = container(cfg)
     top_level = {key: value for key, value in params.items() if not isinstance(value, dict)}
     groups = [g for g in PARAMETER_GROUPS if g in params] + sorted(
         key for key, value in params.items() if isinstance(value, dict) and key not in PARAMETER_GROUPS

@@ -16,6 +16,7 @@ import json
 from collections.abc import Sequence
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
@@ -47,13 +48,13 @@ def compose(overrides: Sequence[str] = (), conf_dir: Path = CONF_DIR) -> DictCon
 @lru_cache(maxsize=4)
 def schema(conf_dir: Path = CONF_DIR) -> Schema:
     """The expected kinds of every key, from conf/ itself; composed once per process."""
-    return build_schema(OmegaConf.to_container(compose((), conf_dir)), conf_dir)
+    return build_schema(container(compose((), conf_dir), resolve=False), conf_dir)
 
 
 def validate(cfg: DictConfig, source: str, conf_dir: Path = CONF_DIR) -> DictConfig:
     """`cfg`, or a ConfigError naming `source` and every key whose value has the wrong type or range."""
     try:
-        values = OmegaConf.to_container(cfg, resolve=True)
+        values = container(cfg)
     except OmegaConfBaseException as exc:
         raise ConfigError(f"{source}: {' '.join(str(exc).split())}") from None
     found = problems(values, schema(conf_dir))
@@ -93,6 +94,15 @@ def load(overrides: Sequence[str] = (), params_file: Path = PARAMS_FILE) -> Dict
     return validate(cfg, shown(params_file))
 
 
+def container(node: object, resolve: bool = True) -> dict[str, Any]:
+    """A parameter group (a DictConfig) as a plain dict with string keys, what stage code, jobs sent to
+    workers and hashes take; a ConfigError when the node is not a mapping."""
+    value = OmegaConf.to_container(node, resolve=resolve)
+    if not isinstance(value, dict):
+        raise ConfigError(f"expected a mapping of parameters, got {type(value).__name__}")
+    return {str(key): item for key, item in value.items()}
+
+
 def params_hash(cfg: DictConfig, keys: Sequence[str]) -> str:
     """Short content hash of the named parameter groups (dotted keys allowed)."""
     selected = {}
@@ -103,8 +113,8 @@ def params_hash(cfg: DictConfig, keys: Sequence[str]) -> str:
     return hashlib.sha256(canonical.encode()).hexdigest()[:12]
 
 
-def require(cfg: DictConfig, key: str) -> object:
-    """A parameter that must be set, with a clear error naming it."""
+def require(cfg: DictConfig, key: str) -> Any:
+    """A parameter that must be set (a config node or a primitive), with a clear error naming it."""
     value = OmegaConf.select(cfg, key, default=None)
     if value is None:
         raise ConfigError(f"parameter {key!r} is missing")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from typing import TypeVar
+from typing import Never, TypeVar
 
 from tqdm import tqdm
 
@@ -15,6 +15,6 @@ def progress(items: Iterable[T], total: int | None, desc: str, unit: str) -> Ite
     yield from tqdm(items, total=total, desc=desc, unit=unit, mininterval=1.0, dynamic_ncols=True)
 
 
-def bar(total: int | None, desc: str, unit: str) -> tqdm:
+def bar(total: int | None, desc: str, unit: str) -> tqdm[Never]:
     """A manual bar, for work whose unit of progress is not one loop item (e.g. frames of bags)."""
     return tqdm(total=total, desc=desc, unit=unit, mininterval=1.0, dynamic_ncols=True)

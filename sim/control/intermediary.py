@@ -60,8 +60,8 @@ class IntermediaryGoal(Controller):
         if self.subgoal is not None and goal_reached(pose, self.subgoal, self.motion.goal_tolerance):
             self.subgoal, self.side, self.switched = None, 0.0, False
         # The view only means something for the path once the robot faces where it is going.
-        looking = grid is not None and self.motion.facing(pose, self.subgoal or goal)
-        if looking and (self.subgoal is None or self.blocked(grid)):
+        if (grid is not None and self.motion.facing(pose, self.subgoal or goal)
+                and (self.subgoal is None or self.blocked(grid))):
             detour = self.detour(grid, bearing(pose, goal))
             if detour is not None:
                 angle, distance = detour
@@ -71,21 +71,21 @@ class IntermediaryGoal(Controller):
                     angle, self.switched = -angle, self.subgoal is not None
                 return self.turn_to(pose, angle, distance, math.copysign(1.0, angle))
         if self.memory is not None:
-            remembered = self.remembered_detour(pose, self.subgoal or goal)
+            remembered = self.remembered_detour(self.memory, pose, self.subgoal or goal)
             if remembered is not None:
                 return remembered
         return self.motion.towards(pose, self.subgoal or goal, self.cruise(grid))
 
-    def remembered_detour(self, pose: Pose2D, target: Point) -> Command | None:
+    def remembered_detour(self, memory: OccupancyMap, pose: Pose2D, target: Point) -> Command | None:
         """None while the way to `target` is free on the map; else a turn to an intermediary goal at the
         end of the first free direction beside it, on the detour's side (None if none is free: the grid
         in view decides then)."""
         to_target = bearing(pose, target)
-        horizon = self.memory.params.horizon
+        horizon = memory.params.horizon
         length = min(euclidean_distance((pose.x, pose.y), target), horizon)
-        if not self.memory.blocked(pose, np.array([to_target]), length)[0]:
+        if not memory.blocked(pose, np.array([to_target]), length)[0]:
             return None
-        angle = self.memory.free_direction(pose, to_target, horizon, self.side, MEMORY_TURN)
+        angle = memory.free_direction(pose, to_target, horizon, self.side, MEMORY_TURN)
         if angle is None:
             return None
         side = self.side or math.copysign(1.0, wrap_angle(angle - to_target))

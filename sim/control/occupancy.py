@@ -105,7 +105,7 @@ class OccupancyMap:
         c, s = np.cos(heading), np.sin(heading)
         along, across = dx * c + dy * s, dy * c - dx * s
         inside = (along > 0) & (along < length) & (np.abs(across) < self.params.clearance)
-        return inside.any(axis=1)
+        return np.asarray(inside.any(axis=1))  # an array: `angles` is 1-D (the stubs allow a scalar)
 
     def free_direction(self, pose: Pose2D, target_bearing: float, length: float, side: float,
                        step: float) -> float | None:

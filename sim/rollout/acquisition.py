@@ -287,8 +287,8 @@ class AcquisitionMachine:
 
     def _record(self, obs: Observation) -> MachineCommand | None:
         """State 4: record while driving the straight line from P_s to P_g (heading + lateral control)."""
-        assert self.run is not None and self.run.start is not None
         run, p = self.run, self.params
+        assert run is not None and run.start is not None
         along, lateral = to_robot((obs.pose.x, obs.pose.y), run.start)
         remaining = run.length - along
         if remaining <= ARRIVED:

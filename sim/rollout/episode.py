@@ -10,7 +10,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -20,8 +20,9 @@ from sim.simulator import Simulator
 from sim.types import Command
 
 Observe = Callable[[Simulator], Any]
-Perceive = Callable[[Any], "np.ndarray | None"]
-OnStep = Callable[[Simulator, Any, "np.ndarray | None", Command], None]
+# What `perceive` makes of an observation (an occupancy grid, or None for the blind arm): `on_step` is
+# handed the same type.
+Grid = TypeVar("Grid", bound="np.ndarray | None")
 
 
 @dataclass(frozen=True)
@@ -52,8 +53,8 @@ class EpisodeResult:
 
 
 def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, observe: Observe,
-                perceive: Perceive, limits: Limits, robot_radius: float,
-                on_step: OnStep | None = None) -> EpisodeResult:
+                perceive: Callable[[Any], Grid], limits: Limits, robot_radius: float,
+                on_step: Callable[[Simulator, Any, Grid, Command], None] | None = None) -> EpisodeResult:
     """Drive to each goal (world frame) in turn, switching on odometry (eq. 12), until the loop is
     closed, the time runs out or `limits.max_collisions` collisions happened.
 
