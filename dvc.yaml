@@ -20,6 +20,7 @@ stages:
       - params.yaml
       - conf
       - pipeline/params.py
+      - pipeline/runtime/atomic.py
       - pipeline/runtime/config.py
       - pipeline/runtime/config_schema.py
     outs:

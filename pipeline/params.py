@@ -13,13 +13,14 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.runtime import config
+from pipeline.runtime.atomic import atomic_write_text
 from pipeline.runtime.cli import run_stage
 from pipeline.runtime.config_schema import CHECK_SCHEMA
 
 
 def write_params(cfg: DictConfig) -> None:
     """`params.yaml` from a composition that validated."""
-    config.PARAMS_FILE.write_text(OmegaConf.to_yaml(cfg), encoding="utf-8")
+    atomic_write_text(config.PARAMS_FILE, OmegaConf.to_yaml(cfg))
     print(f"wrote {config.shown(config.PARAMS_FILE)}")
 
 
@@ -27,8 +28,7 @@ def write_check(cfg: DictConfig) -> None:
     """The stage's output, `paths.params_check`: the same bytes for every valid params.yaml, so no stage
     re-runs for it."""
     marker = Path(cfg.paths.params_check)
-    marker.parent.mkdir(parents=True, exist_ok=True)
-    marker.write_text(json.dumps({"valid": True, "schema": CHECK_SCHEMA}) + "\n", encoding="utf-8")
+    atomic_write_text(marker, json.dumps({"valid": True, "schema": CHECK_SCHEMA}) + "\n")
 
 
 def main(argv: Sequence[str] | None = None) -> None:

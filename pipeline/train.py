@@ -20,6 +20,7 @@ from pipeline.learning.lr_range import LRRange, lr_range_test
 from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, TrainedModel, export_torchscript, save_model
 from pipeline.learning.models import build_model
 from pipeline.learning.training import SCHEDULES, SELECTIONS, EpochRecord, FitResult, FitSettings, fit
+from pipeline.runtime.atomic import save_figure
 from pipeline.runtime.cli import run_stage
 from pipeline.runtime.config import container
 from pipeline.runtime.csvfile import write_csv
@@ -144,7 +145,7 @@ def write_history(reports: Path, history: list[EpochRecord], best_epoch: int, lo
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.legend()
     ax.grid(alpha=0.3)
-    fig.savefig(reports / "loss.png", dpi=120)
+    save_figure(fig, reports / "loss.png", dpi=120)
     fig = Figure(figsize=(6, 4), layout="tight")
     ax = fig.subplots()
     ax.plot(epochs, [r.generalization_error for r in history], marker="o", color="tab:red")
@@ -152,7 +153,7 @@ def write_history(reports: Path, history: list[EpochRecord], best_epoch: int, lo
     ax.set(xlabel="epoch", ylabel="validation - training loss", title="Generalization error")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(alpha=0.3)
-    fig.savefig(reports / "generalization.png", dpi=120)
+    save_figure(fig, reports / "generalization.png", dpi=120)
 
 
 def write_lr_range(reports: Path, result: LRRange) -> None:
@@ -168,7 +169,7 @@ def write_lr_range(reports: Path, result: LRRange) -> None:
     ax.set(xlabel="learning rate", ylabel="masked loss", title="Learning-rate range test")
     ax.legend()
     ax.grid(alpha=0.3)
-    fig.savefig(reports / "lr_range.png", dpi=120)
+    save_figure(fig, reports / "lr_range.png", dpi=120)
 
 
 def training_metrics(result: FitResult, settings: FitSettings, device: torch.device, n_train: int, n_val: int,

@@ -8,7 +8,6 @@ bag; their seeds never meet the drive stage's (seed * 1000 + k), so no test loop
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.acquisition.recording import count, save_recording, sensor_costs
+from pipeline.labelling.labels import grid_from_cfg
 from pipeline.labelling.oracle import GridGeometry
 from pipeline.runtime.config import container, params_hash
 from pipeline.runtime.errors import ConfigError, SimulationError
@@ -37,7 +37,7 @@ class PatrolJob:
     world: dict[str, Any]
     robot: dict[str, Any]
     patrol: dict[str, Any]
-    grid: dict[str, Any]  # label geometry: distances, range_edges, threshold (the `extract` settings)
+    grid: dict[str, Any]  # label geometry: distances, range_edges, threshold (the `grid` group)
     topics: dict[str, str]
     frames: dict[str, str]
     params_hash: str
@@ -54,14 +54,6 @@ class PatrolJob:
 def patrol_seed(seed: int, family: str, index: int) -> int:
     sequence = np.random.SeedSequence([seed, FAMILIES.index(family), index, PATROL_STREAM])
     return int(sequence.generate_state(1)[0])
-
-
-def label_geometry(cfg: DictConfig) -> dict[str, Any]:
-    """The grid the model will learn (the `grid` group), as extract computes it: the oracle driver sees it."""
-    grid = cfg.grid
-    return LabelGrid.from_settings(float(grid.distance), int(grid.positions), str(grid.spacing),
-                                   math.radians(float(grid.span_deg)), int(grid.ranges),
-                                   float(grid.threshold)).as_dict()
 
 
 def patrol_settings(cfg: DictConfig) -> dict[str, Any]:
@@ -88,7 +80,7 @@ def plan_patrols(cfg: DictConfig) -> list[PatrolJob]:
         if family == heldout:
             raise ConfigError(f"acquire.patrol.families: {family!r}: {HELDOUT_REASON}")
     world, robot = container(cfg.world), container(cfg.robot)
-    grid = label_geometry(cfg)
+    grid = grid_from_cfg(cfg).as_dict()  # the grid the model will learn: the oracle driver sees it
     jobs = []
     for family in patrol["families"]:
         family_world = {**world, "family": family}

@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from pipeline.runtime.atomic import save_figure
+
 _SCALE = 2  # frames are drawn at twice their size
 _CELL_WIDTH = 14  # pixels per range column of a grid
 _GAP = 10  # pixels between tiles, and between a frame and its grid
@@ -76,4 +78,4 @@ def write_preview(
               f"{span:.0f} deg, leftmost first.\nred = obstacle within the threshold, white = free, "
               "hatched grey = unknown (odometry found no sample there).")
     fig.text(0.01, 0.99, legend, fontsize=7, va="top")
-    fig.savefig(path)
+    save_figure(fig, path)

@@ -11,6 +11,8 @@ from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 from matplotlib.patches import Rectangle
 
+from pipeline.runtime.atomic import save_figure
+
 UNKNOWN_COLOUR = "#bbbbbb"
 
 
@@ -55,7 +57,7 @@ def plot_auc_heatmaps(path: Path, grids: dict[str, np.ndarray], distances: np.nd
         ax.set(title=f"AUC, {name} (mean {np.nanmean(auc):.3f})" if np.isfinite(auc).any() else name,
                xlabel="range (centre angle, + = left)", ylabel="distance (m)")
     fig.colorbar(images[-1], ax=list(axes), shrink=0.8, label="ROC AUC (hatched: undefined)")
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
 
 
 def plot_roc(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarray, float]]) -> None:
@@ -68,7 +70,7 @@ def plot_roc(path: Path, curves: dict[str, tuple[np.ndarray, np.ndarray, float]]
     ax.set(xlabel="false positive rate", ylabel="true positive rate", title="ROC of selected cells (val)",
            xlim=(0, 1), ylim=(0, 1.01))
     ax.legend(fontsize=7, loc="lower right")
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
 
 
 def plot_predictions(path: Path, images: np.ndarray, probs: np.ndarray, labels: np.ndarray, mask: np.ndarray,
@@ -87,4 +89,4 @@ def plot_predictions(path: Path, images: np.ndarray, probs: np.ndarray, labels: 
         _grid(axes[i, 2], labels[i].astype(float), mask[i], distances, range_edges, annotate=False)
         axes[i, 2].set_title("truth (hatched: unknown)", fontsize=8)
         fig.colorbar(image, ax=axes[i, 1:].tolist(), shrink=0.8)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)

@@ -10,10 +10,9 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.bags.names import FrameNames, TopicNames
-from pipeline.labelling.labels import Tolerances
+from pipeline.labelling.labels import Tolerances, grid_from_cfg
 from pipeline.runtime.config import container, params_hash
 from pipeline.runtime.errors import ConfigError
-from sim.grid import label_distances, range_edges
 
 
 @dataclass(frozen=True)
@@ -33,22 +32,17 @@ class ExtractSettings:
 
     @classmethod
     def from_cfg(cls, cfg: DictConfig) -> ExtractSettings:
-        ex, grid, robot = cfg.extract, cfg.grid, cfg.robot
-        try:
-            distances = label_distances(float(grid.distance), int(grid.positions), str(grid.spacing))
-        except ValueError as exc:
-            raise ConfigError(f"grid: {exc}") from exc
-        if int(grid.ranges) < 1:
-            raise ConfigError(f"grid.ranges must be at least 1, got {grid.ranges}")
+        ex, robot = cfg.extract, cfg.robot
+        grid = grid_from_cfg(cfg)
         min_valid = float(ex.min_valid_beam_fraction)
         if not 0.0 <= min_valid <= 1.0:
             raise ConfigError(f"extract.min_valid_beam_fraction must lie in [0, 1], got {min_valid}")
         return cls(
             topics=TopicNames.from_cfg(robot.topics),
             frames=FrameNames.from_cfg(robot.frames),
-            distances=distances,
-            edges=range_edges(math.radians(float(grid.span_deg)), int(grid.ranges)),
-            threshold=float(grid.threshold),
+            distances=grid.distances,
+            edges=grid.range_edges,
+            threshold=grid.threshold,
             min_valid_beam_fraction=min_valid,
             tolerances=Tolerances(float(ex.tolerance.forward), float(ex.tolerance.lateral),
                                   math.radians(float(ex.tolerance.heading_deg))),

@@ -6,12 +6,28 @@ anchor (camera frame) to the later sample (scan) that lies d_k ahead of it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from omegaconf import DictConfig
 
+from pipeline.runtime.errors import ConfigError
 from sim.geometry import wrap_angle
-from sim.grid import beam_columns
+from sim.grid import LabelGrid, beam_columns
+
+
+def grid_from_cfg(cfg: DictConfig) -> LabelGrid:
+    """The label grid of the `grid` group: what extract labels, and what the patrols' laser driver sees."""
+    grid = cfg.grid
+    if int(grid.ranges) < 1:
+        raise ConfigError(f"grid.ranges must be at least 1, got {grid.ranges}")
+    try:
+        return LabelGrid.from_settings(float(grid.distance), int(grid.positions), str(grid.spacing),
+                                       math.radians(float(grid.span_deg)), int(grid.ranges),
+                                       float(grid.threshold))
+    except ValueError as exc:
+        raise ConfigError(f"grid: {exc}") from exc
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,10 @@ import secrets
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 TMP_SUFFIX = ".tmp"
 
@@ -76,6 +80,13 @@ def atomic_path(path: Path, keep_suffix: bool = False) -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def save_figure(figure: Figure, path: Path, **savefig: Any) -> None:
+    """Save a matplotlib figure atomically, in the format its name's suffix says."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        figure.savefig(tmp, format=path.suffix.lstrip("."), **savefig)
 
 
 def atomic_write_text(path: Path, text: str) -> None:
