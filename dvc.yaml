@@ -23,6 +23,7 @@ stages:
       - pipeline/runtime/atomic.py
       - pipeline/runtime/config.py
       - pipeline/runtime/config_schema.py
+      - sim/typed.py   # the settings builder of pipeline/runtime/config.py
     outs:
       - reports/params/valid.json:
           persist: true   # a refused params.yaml leaves the marker (and so every stage) as it was
@@ -69,6 +70,7 @@ stages:
       - sim/geometry.py
       - sim/grid.py
       - sim/types.py
+      - sim/typed.py   # the settings builder of pipeline/runtime/config.py
     params:
       - seed
       - robot
@@ -92,6 +94,7 @@ stages:
       - pipeline/runtime/csvfile.py
       - pipeline/runtime/monitor.py
       - sim/grid.py   # the label grid
+      - sim/typed.py   # the settings builder of pipeline/runtime/config.py
     params:
       - seed
       - model
@@ -115,6 +118,7 @@ stages:
       - pipeline/runtime/csvfile.py
       - pipeline/runtime/monitor.py
       - sim/grid.py   # the label grid
+      - sim/typed.py   # the settings builder of pipeline/runtime/config.py
     params:
       - seed
       - evaluate
@@ -161,6 +165,7 @@ stages:
       - pipeline/reporting
       - pipeline/runtime/atomic.py
       - pipeline/runtime/config.py
+      - sim/typed.py   # the settings builder of pipeline/runtime/config.py
     params:
       - params.yaml:   # the report prints every parameter
     outs:

@@ -22,11 +22,13 @@ from omegaconf import DictConfig
 from pipeline.bags.images import resize_to_model
 from pipeline.bags.names import FrameNames, TopicNames, find_bags
 from pipeline.driving import prototype
+from pipeline.driving.settings import DriveSettings, PrototypeSettings
 from pipeline.driving.video import write_bag_video, write_drive_video
+from pipeline.labelling.labels import GridParams
 from pipeline.labelling.oracle import GridGeometry
 from pipeline.learning.model_io import EXPORT_FILE, ExportedModel, load_export
 from pipeline.runtime.cli import run_stage
-from pipeline.runtime.config import container
+from pipeline.runtime.config import build_settings, container
 from pipeline.runtime.csvfile import write_csv
 from pipeline.runtime.errors import ConfigError, InputFileError
 from pipeline.runtime.monitor import StageMonitor, write_json
@@ -36,7 +38,7 @@ from sim.control.controllers import AVOIDANCE, BLIND
 from sim.control.motion import Controller
 from sim.grid import LabelGrid
 from sim.params import FAMILIES, RobotParams, WorldSpec
-from sim.rollout.episode import EpisodeResult, Limits, run_episode
+from sim.rollout.episode import EpisodeResult, Limits, LoopSettings, run_episode
 from sim.rollout.scenarios import LoopParams, Scenario, make_scenario
 from sim.simulator import Simulator
 
@@ -81,7 +83,7 @@ class Context:
     controller: dict[str, Any]
     threshold: float
     pair_every: int
-    prototype: dict[str, Any]
+    prototype: PrototypeSettings
     seed: int
     mirror_average: bool  # each frame's prediction averaged with its mirror's (ExportedModel.predict)
 
@@ -168,13 +170,13 @@ def run_job(worker: Worker, job: EpisodeJob | PrototypeJob
 
 def _prototype_frames(kind: str, worker: Worker) -> tuple[np.ndarray, np.ndarray]:
     context = worker.context
-    cfg = context.prototype
+    tests = context.prototype
     if kind == "empty":
-        scenes = prototype.empty_scenes(int(cfg["empty_frames"]), np.random.default_rng([context.seed, 4431]))
+        scenes = prototype.empty_scenes(tests.empty_frames, np.random.default_rng([context.seed, 4431]))
     elif kind == "distances":
-        scenes = prototype.distance_scenes(list(cfg["distances"]))
+        scenes = prototype.distance_scenes(list(tests.distances))
     else:
-        scenes = prototype.range_scenes(list(cfg["range_distances"]), float(cfg["range_bearing_deg"]))
+        scenes = prototype.range_scenes(list(tests.range_distances), tests.range_bearing_deg)
     seen = [prototype.observe(scene, context.world, context.robot, context.seed + k, worker.predict,
                               worker.geometry)
             for k, scene in enumerate(scenes)]
@@ -183,14 +185,15 @@ def _prototype_frames(kind: str, worker: Worker) -> tuple[np.ndarray, np.ndarray
 
 def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
     """Every episode (family x seed x arm) and prototype test, slowest first so workers end together."""
-    families = list(cfg.drive.families)
+    drive = DriveSettings.from_group(cfg.drive)
+    families = list(drive.families)
     unknown = sorted(set(families) - set(FAMILIES))
     if unknown:
         raise ConfigError(f"drive.families: unknown families {unknown}; known: {list(FAMILIES)}")
-    seeds = int(cfg.drive.seeds)
+    seeds = drive.seeds
     if seeds < 1:
         raise ConfigError(f"drive.seeds must be >= 1, got {seeds}")
-    video_family = cfg.drive.video.family if cfg.drive.video.family in families else families[0]
+    video_family = drive.video.family if drive.video.family in families else families[0]
     episodes = [EpisodeJob(family, 1000 * int(cfg.seed) + k, arm,
                            record=arm == "camera" and family == video_family and k == 0)
                 for arm in ARMS for family in families for k in range(seeds)]
@@ -199,23 +202,22 @@ def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
 
 
 def make_context(cfg: DictConfig, model_path: Path) -> Context:
-    drive, loop_cfg = cfg.drive, cfg.loop
+    drive = DriveSettings.from_group(cfg.drive)
+    loop = build_settings(LoopSettings, cfg.loop, "loop")
     controller = container(cfg.controller)
-    loop = container(loop_cfg.shape)
-    loops = {family: LoopParams.from_dict(loop, family, float(cfg.robot.diameter) / 2) for family in FAMILIES}
+    robot = RobotParams.from_dict(cfg.robot)
     return Context(
         model_path=model_path,
-        robot=RobotParams.from_dict(cfg.robot),
+        robot=robot,
         world=WorldSpec.from_dict(cfg.world, int(cfg.seed)),
-        loops=loops,
-        limits=Limits(1.0 / float(loop_cfg.control_hz), float(loop_cfg.timeout_s),
-                      int(loop_cfg.max_collisions), float(controller["goal_tolerance"])),
+        loops={family: LoopParams.from_shape(loop.shape, family, robot.radius) for family in FAMILIES},
+        limits=loop.limits(float(controller["goal_tolerance"])),
         controller=controller,
-        threshold=float(cfg.grid.threshold),
-        pair_every=int(drive.pair_every),
-        prototype=container(drive.prototype),
+        threshold=build_settings(GridParams, cfg.grid, "grid").threshold,
+        pair_every=drive.pair_every,
+        prototype=drive.prototype,
         seed=int(cfg.seed),
-        mirror_average=bool(drive.mirror_average),
+        mirror_average=drive.mirror_average,
     )
 
 
@@ -274,24 +276,24 @@ def write_table(path: Path, rows: list[dict[str, Any]]) -> None:
 
 
 def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: list[EpisodeOutcome],
-                    cfg: DictConfig, threshold: float) -> dict[str, Any]:
+                    drive: DriveSettings, threshold: float) -> dict[str, Any]:
     """The four tests of thesis 4.4.3 by name, each with its numbers and pass/fail."""
-    proto = cfg.drive.prototype
+    proto = drive.prototype
     pairs: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for family in cfg.drive.families:
+    for family in drive.families:
         got = [o.pairs for o in outcomes if o.job.arm == "camera" and o.job.family == family and o.pairs]
         if got:
             pairs[family] = (np.concatenate([g[0] for g in got]), np.concatenate([g[1] for g in got]))
     empty_predictions, _ = frames["empty"]
     distance_predictions, distance_truths = frames["distances"]
     range_predictions, range_truths = frames["ranges"]
-    scenes = prototype.range_scenes(list(proto.range_distances), float(proto.range_bearing_deg))
+    scenes = prototype.range_scenes(list(proto.range_distances), proto.range_bearing_deg)
     return {
-        "unknown_obstacles": prototype.score_unknown(pairs, "unknown", float(proto.pass_auc)),
-        "empty_areas": prototype.score_empty(empty_predictions, float(proto.empty_limit)),
+        "unknown_obstacles": prototype.score_unknown(pairs, "unknown", proto.pass_auc),
+        "empty_areas": prototype.score_empty(empty_predictions, proto.empty_limit),
         "correct_distances": prototype.score_distances(distance_predictions, distance_truths,
                                                        list(proto.distances), threshold,
-                                                       float(proto.pass_distance_fraction)),
+                                                       proto.pass_distance_fraction),
         "correct_ranges": prototype.score_ranges(range_predictions, range_truths, scenes),
     }
 
@@ -306,25 +308,24 @@ def run(cfg: DictConfig) -> None:
     if cfg.controller.name not in AVOIDANCE:
         raise ConfigError(f"controller.name: unknown controller {cfg.controller.name!r}; "
                           f"expected one of {', '.join(AVOIDANCE)}")
-    context = make_context(cfg, model_path)
+    context, drive = make_context(cfg, model_path), DriveSettings.from_group(cfg.drive)
     jobs = plan(cfg)
-    workers = int(cfg.drive.workers) or os.cpu_count() or 1
+    workers = drive.workers or os.cpu_count() or 1
     with StageMonitor("drive") as monitor:
         results = run_all(jobs, context, workers)
         outcomes = [r for r in results if isinstance(r, EpisodeOutcome)]
         frames = {r[0]: (r[1], r[2]) for r in results if isinstance(r, tuple)}
-        metrics, rows = summarize(outcomes, list(cfg.drive.families))
-        tests = score_prototype(frames, outcomes, cfg, float(cfg.drive.prototype.rise))
-        video = cfg.drive.video
+        metrics, rows = summarize(outcomes, list(drive.families))
+        tests = score_prototype(frames, outcomes, drive, drive.prototype.rise)
+        video = drive.video
         recorded = next(o for o in outcomes if o.job.record)
         label = f"{recorded.job.family} seed {recorded.job.seed}: {cfg.controller.name}"
         video_frames = write_drive_video(out / "drive.mp4", recorded.frames, recorded.obstacles,
-                                         recorded.waypoints, label, float(video.fps), int(video.frames),
-                                         int(video.height))
+                                         recorded.waypoints, label, video.fps, video.frames, video.height)
         video_frames += write_bag_video(out / "bag_predictions.mp4", bags, model,
                                         TopicNames.from_cfg(cfg.robot.topics),
-                                        FrameNames.from_cfg(cfg.robot.frames), float(video.fps),
-                                        int(video.bag_frames), int(video.height))
+                                        FrameNames.from_cfg(cfg.robot.frames), video.fps,
+                                        video.bag_frames, video.height)
         monitor.record(len(outcomes), "episodes")
     write_table(out / "table.csv", rows)
     write_json(out / "prototype.json", tests)

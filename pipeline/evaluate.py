@@ -18,6 +18,7 @@ from pipeline.evaluation.auc import AUCSummary, CellAUC, bootstrap_auc, cell_auc
 from pipeline.evaluation.figures import plot_auc_heatmaps, plot_predictions, plot_roc
 from pipeline.learning.model_io import EXPORT_FILE, ExportedModel, load_export
 from pipeline.runtime.cli import run_stage
+from pipeline.runtime.config import build_settings
 from pipeline.runtime.csvfile import write_csv
 from pipeline.runtime.errors import ConfigError, NoUsableInputError, SchemaError
 from pipeline.runtime.monitor import StageMonitor, write_json
@@ -36,9 +37,20 @@ class SplitResult:
     summary: AUCSummary
 
 
+@dataclass(frozen=True)
+class EvaluateSettings:
+    """The `evaluate` group, typed."""
+
+    threads: int
+    batch_size: int                          # frames per forward pass
+    bootstrap: int                           # frame resamples for the 95 % intervals
+    roc_cells: tuple[tuple[int, int], ...]   # (distance index, range index) of roc.png
+    sample_frames: int                       # rows of predictions.png
+
+
 def run(cfg: DictConfig) -> None:
-    ecfg = cfg.evaluate
-    torch.set_num_threads(int(ecfg.threads))
+    ecfg = build_settings(EvaluateSettings, cfg.evaluate, "evaluate")
+    torch.set_num_threads(ecfg.threads)
     dataset_path, reports = Path(cfg.paths.dataset), Path(cfg.paths.reports.evaluate)
     rng = np.random.default_rng(int(cfg.seed))
     with StageMonitor("evaluate") as monitor:
@@ -51,10 +63,10 @@ def run(cfg: DictConfig) -> None:
             indices = dataset.split_indices(split)
             if len(indices) == 0:
                 continue
-            probs = predict(export, dataset.images[indices], int(ecfg.batch_size))
+            probs = predict(export, dataset.images[indices], ecfg.batch_size)
             labels, mask = dataset.labels[indices], dataset.mask[indices]
             cells = cell_auc(probs, labels, mask)
-            boot = bootstrap_auc(probs, labels, mask, int(ecfg.bootstrap), rng)
+            boot = bootstrap_auc(probs, labels, mask, ecfg.bootstrap, rng)
             results[split] = SplitResult(indices, probs, cells, summarize(cells, boot))
         if "val" not in results:
             raise NoUsableInputError(f"{dataset_path}: no val frames to evaluate on")
@@ -63,10 +75,10 @@ def run(cfg: DictConfig) -> None:
         plot_auc_heatmaps(reports / "auc_heatmap.png",
                           {SPLIT_NAMES[s]: r.cells.auc for s, r in results.items()},
                           dataset.meta.distances, dataset.meta.range_edges)
-        write_roc(reports, results["val"], dataset, [tuple(c) for c in ecfg.roc_cells])
-        write_predictions(reports / "predictions.png", results["val"], dataset, int(ecfg.sample_frames), rng)
+        write_roc(reports, results["val"], dataset, list(ecfg.roc_cells))
+        write_predictions(reports / "predictions.png", results["val"], dataset, ecfg.sample_frames, rng)
         monitor.record(sum(len(r.indices) for r in results.values()), "frames")
-    write_json(reports / "metrics.json", evaluation_metrics(results, dataset, int(ecfg.bootstrap), monitor))
+    write_json(reports / "metrics.json", evaluation_metrics(results, dataset, ecfg.bootstrap, monitor))
 
 
 def check_compatible(export: ExportedModel, dataset: Dataset, export_path: Path) -> None:

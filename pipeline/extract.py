@@ -23,7 +23,7 @@ from pipeline.extraction.labelling import read_and_label
 from pipeline.extraction.ledger import BagLedger
 from pipeline.extraction.manifest import bags_to_read
 from pipeline.extraction.preview import preview_counts, preview_indices
-from pipeline.extraction.settings import ExtractSettings, labelling_hash
+from pipeline.extraction.settings import ExtractParams, ExtractSettings, labelling_hash
 from pipeline.extraction.splits import assign_splits, bag_family
 from pipeline.extraction.statistics import LabelStatistics
 from pipeline.runtime.cli import run_stage
@@ -56,8 +56,8 @@ def _check_invalid_beams(name: str, path: Path, fraction: float, settings: Extra
 
 
 def run(cfg: DictConfig) -> None:
-    settings = ExtractSettings.from_cfg(cfg)
-    input_dir, report_dir = Path(str(cfg.extract.input_dir)), Path(cfg.paths.reports.extract)
+    settings, stage = ExtractSettings.from_cfg(cfg), ExtractParams.from_group(cfg.extract)
+    input_dir, report_dir = Path(stage.input_dir), Path(cfg.paths.reports.extract)
     positions, ranges = len(settings.distances), len(settings.edges) - 1
     width, height = settings.image_size
     if not input_dir.is_dir():
@@ -70,7 +70,7 @@ def run(cfg: DictConfig) -> None:
         raise NoUsableInputError(f"{input_dir}: no bag to extract ({why})")
     stats = LabelStatistics(positions, ranges)
     preview: list[tuple[np.ndarray, np.ndarray, np.ndarray, str]] = []
-    previews_per_bag = preview_counts(len(bags), int(cfg.extract.preview_frames))
+    previews_per_bag = preview_counts(len(bags), stage.preview_frames)
     with StageMonitor("extract") as monitor, \
             DatasetWriter(Path(cfg.paths.dataset), (height, width), positions, ranges) as writer, \
             bar(len(bags), "extract", "bag") as progress:
@@ -105,7 +105,7 @@ def run(cfg: DictConfig) -> None:
             raise NoUsableInputError(f"{input_dir}: no usable bag ({len(ledger.skipped)} skipped, "
                                      f"{len(ledger.duplicates)} duplicates; reasons above)")
         heldout = OmegaConf.select(cfg, "acquire.heldout.family", default=None)
-        splits = assign_splits(ledger.families, heldout, float(cfg.extract.val_fraction), int(cfg.seed))
+        splits = assign_splits(ledger.families, heldout, stage.val_fraction, int(cfg.seed))
         writer.finish(DatasetMeta(
             distances=settings.distances, range_edges=settings.edges, threshold=settings.threshold,
             tolerances=settings.tolerances.as_tuple(), params_hash=labelling_hash(cfg),

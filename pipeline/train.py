@@ -3,6 +3,7 @@ loss curves and metrics in `paths.reports.train` (thesis 4.3, 4.4.2). Selection 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +14,6 @@ from matplotlib.ticker import MaxNLocator
 from omegaconf import DictConfig
 
 from pipeline.dataset.schema import DatasetMeta, read_dataset
-from pipeline.learning.augment import Augmentation
 from pipeline.learning.frames import Frames, channel_stats, check_fits_in_memory
 from pipeline.learning.losses import LOSSES
 from pipeline.learning.lr_range import LRRange, lr_range_test
@@ -22,7 +22,7 @@ from pipeline.learning.models import build_model
 from pipeline.learning.training import SCHEDULES, SELECTIONS, EpochRecord, FitResult, FitSettings, fit
 from pipeline.runtime.atomic import save_figure
 from pipeline.runtime.cli import run_stage
-from pipeline.runtime.config import container
+from pipeline.runtime.config import build_settings, container
 from pipeline.runtime.csvfile import write_csv
 from pipeline.runtime.errors import ConfigError, NoUsableInputError
 from pipeline.runtime.monitor import StageMonitor, write_json
@@ -40,37 +40,49 @@ def resolve_device(name: str) -> torch.device:
     return torch.device(name)
 
 
-def fit_settings(tcfg: DictConfig) -> FitSettings:
-    """Validated loop parameters from `cfg.train`."""
-    if tcfg.loss not in LOSSES:
-        raise ConfigError(f"train.loss={tcfg.loss!r}; expected one of {LOSSES}")
-    if tcfg.select_on not in SELECTIONS:
-        raise ConfigError(f"train.select_on={tcfg.select_on!r}; expected one of {SELECTIONS}")
-    if tcfg.lr_schedule not in SCHEDULES:
-        raise ConfigError(f"train.lr_schedule={tcfg.lr_schedule!r}; expected one of {SCHEDULES}")
+@dataclass(frozen=True)
+class LRRangeSettings:
+    """`cfg.train.lr_range`: the rates the range test sweeps and its number of batches."""
+
+    min_lr: float
+    max_lr: float
+    steps: int
+
+
+@dataclass(frozen=True)
+class TrainSettings(FitSettings):
+    """`cfg.train`, typed: the loop's parameters (a FitSettings), the stage's device, threads and limits."""
+
+    device: str
+    threads: int
+    max_dataset_mib: float
+    lr_range_test: bool
+    lr_range: LRRangeSettings
+
+
+def train_settings(tcfg: DictConfig) -> TrainSettings:
+    """`cfg.train` built and checked: names from the known sets, counts at least one."""
+    settings = build_settings(TrainSettings, tcfg, "train")
+    for key, value, known in (("loss", settings.loss, LOSSES), ("select_on", settings.select_on, SELECTIONS),
+                              ("lr_schedule", settings.lr_schedule, SCHEDULES)):
+        if value not in known:
+            raise ConfigError(f"train.{key}={value!r}; expected one of {known}")
     for key in ("batch_size", "epochs", "steps_per_epoch", "eval_batch_size"):
-        if int(tcfg[key]) < 1:
-            raise ConfigError(f"train.{key} must be >= 1, got {tcfg[key]}")
-    return FitSettings(
-        loss=str(tcfg.loss), lr=float(tcfg.lr), lr_schedule=str(tcfg.lr_schedule),
-        batch_size=int(tcfg.batch_size), epochs=int(tcfg.epochs),
-        steps_per_epoch=int(tcfg.steps_per_epoch), select_on=str(tcfg.select_on),
-        augmentation=Augmentation.from_dict(container(tcfg.augment, resolve=False)),
-        eval_batch_size=int(tcfg.eval_batch_size),
-    )
+        if getattr(settings, key) < 1:
+            raise ConfigError(f"train.{key} must be >= 1, got {getattr(settings, key)}")
+    return settings
 
 
 def run(cfg: DictConfig) -> None:
-    tcfg = cfg.train
-    torch.set_num_threads(int(tcfg.threads))
-    device = resolve_device(str(tcfg.device))
+    settings = train_settings(cfg.train)
+    torch.set_num_threads(settings.threads)
+    device = resolve_device(settings.device)
     if device.type == "cuda":  # same seed, same weights: no autotuned or nondeterministic convolutions
         torch.backends.cudnn.benchmark, torch.backends.cudnn.deterministic = False, True
-    settings = fit_settings(tcfg)
     dataset_path, model_dir = Path(cfg.paths.dataset), Path(cfg.paths.model)
     reports = Path(cfg.paths.reports.train)
     with StageMonitor("train") as monitor:
-        check_fits_in_memory(dataset_path, float(tcfg.max_dataset_mib))
+        check_fits_in_memory(dataset_path, settings.max_dataset_mib)
         dataset = read_dataset(dataset_path)
         train_np, val_np = dataset.split_indices("train"), dataset.split_indices("val")
         if len(train_np) == 0 or len(val_np) == 0:
@@ -83,10 +95,10 @@ def run(cfg: DictConfig) -> None:
         image_size = frames.frame_shape[:2]
         network = (int(cfg.seed), model_cfg, dataset.meta, image_size, mean, std, device)
         lr_range = None
-        if tcfg.lr_range_test:
+        if settings.lr_range_test:
+            sweep = settings.lr_range
             lr_range = lr_range_test(*seeded_network(*network), frames, train_idx, settings,
-                                     float(tcfg.lr_range.min_lr), float(tcfg.lr_range.max_lr),
-                                     int(tcfg.lr_range.steps))
+                                     sweep.min_lr, sweep.max_lr, sweep.steps)
             write_lr_range(reports, lr_range)
         net, generator = seeded_network(*network)
         result = train_with_progress(net, frames, train_idx, val_idx, settings, generator)

@@ -255,8 +255,9 @@ def params_values() -> dict[str, Any]:
     return yaml.safe_load((ROOT / PARAMS_FILE).read_text(encoding="utf-8"))
 
 
-def path_values(key: str) -> list[str]:
-    """The path strings params.yaml holds under `key` (one for `paths.bags`, five for `paths.reports`)."""
+def path_values(key: str, only: bool = False) -> list[str]:
+    """The path strings params.yaml holds under `key` (one for `paths.bags`, five for `paths.reports`);
+    with `only`, none unless every value under it is a string (a group of paths, not a settings group)."""
     value: Any = params_values()
     for part in key.split("."):
         value = value.get(part) if isinstance(value, dict) else None
@@ -264,7 +265,10 @@ def path_values(key: str) -> list[str]:
     while todo:
         item = todo.pop()
         todo += list(item.values()) if isinstance(item, dict) else []
-        leaves += [item] if isinstance(item, str) else []
+        if isinstance(item, str):
+            leaves.append(item)
+        elif only and not isinstance(item, dict):
+            return []
     return leaves
 
 
@@ -277,7 +281,7 @@ def paths_of(stage: dict[str, Any], kind: str) -> set[str]:
 def names_own_path(key: str, stage: dict[str, Any]) -> bool:
     """Whether `key` (a `paths.*` entry) holds one of the stage's own deps or outs: dvc.yaml repeats that path
     literally, so the stage definition already tracks it (tests/test_config.py checks the two agree)."""
-    values = path_values(key)
+    values = path_values(key, only=True)  # `extract` holds a path (input_dir) and settings: not a path entry
     return bool(values) and set(values) <= paths_of(stage, "deps") | paths_of(stage, "outs")
 
 

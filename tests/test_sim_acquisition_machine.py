@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pytest
 
+from pipeline.runtime.config import compose
 from sim.params import AcquisitionParams, RobotParams
 from sim.robot import arc
 from sim.rollout.acquisition import AcquisitionMachine, MachineCommand, Observation, ScanView, State
@@ -19,8 +20,9 @@ from sim.types import Pose2D
 
 DT = 0.05
 ANGLES = np.linspace(-math.radians(110), math.radians(110), 666)
-PARAMS = AcquisitionParams()
-ROBOT = RobotParams()
+CFG = compose()
+PARAMS = AcquisitionParams.from_dict(CFG.acquire)
+ROBOT = RobotParams.from_dict(CFG.robot)
 
 
 @dataclass

@@ -10,6 +10,7 @@ import pytest
 from omegaconf import DictConfig, OmegaConf
 
 from sim.params import AcquisitionParams, RobotParams, WorldSpec
+from sim.typed import build_dataclass
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -75,10 +76,66 @@ def test_conf_groups_build_from_omegaconf() -> None:
     hash(world)  # frozen and hashable: lists became tuples
 
 
+def group_of(name: str) -> dict[str, Any]:
+    """A conf/ option file as a plain mapping, without Hydra's `defaults` list."""
+    tree = OmegaConf.to_container(OmegaConf.load(CONF / name))
+    assert isinstance(tree, dict)
+    tree.pop("defaults", None)
+    return tree
+
+
 def test_typos_and_bad_values_are_errors() -> None:
+    acquire, world = group_of("acquire/default.yaml"), group_of("world/dense.yaml")
     with pytest.raises(ValueError, match="recording_distanse"):
-        AcquisitionParams.from_dict({"recording_distanse": 3.0})
+        AcquisitionParams.from_dict({**acquire, "recording_distanse": 3.0})
     with pytest.raises(ValueError, match="family"):
-        WorldSpec.from_dict({"family": "forest"}, seed=0)
+        WorldSpec.from_dict({**world, "family": "forest"}, seed=0)
     with pytest.raises(ValueError, match="inclusive range"):
-        WorldSpec.from_dict({"family": "dense", "obstacle_count": [5, 2]}, seed=0)
+        WorldSpec.from_dict({**world, "obstacle_count": [5, 2]}, seed=0)
+
+
+def test_a_missing_key_is_an_error_naming_it_since_conf_holds_the_only_defaults() -> None:
+    acquire = group_of("acquire/default.yaml")
+    del acquire["safe_d"]
+    with pytest.raises(ValueError, match=r"acquire\.safe_d: missing"):
+        AcquisitionParams.from_dict(acquire)
+
+
+@pytest.mark.parametrize(("key", "value", "message"), [
+    ("camera.width", "80", r"robot\.camera\.width = '80': expected an integer"),
+    ("camera.width", 80.0, r"robot\.camera\.width = 80\.0: expected an integer"),
+    ("laser.beams", True, r"robot\.laser\.beams = True: expected an integer"),
+    ("diameter", "wide", r"robot\.diameter = 'wide': expected a number"),
+    ("camera", 3, r"robot\.camera = 3: expected a mapping \(CameraParams\)"),
+])
+def test_a_wrong_type_names_the_dotted_key_the_value_and_the_type(key: str, value: Any, message: str) -> None:
+    robot = OmegaConf.load(CONF / "robot" / "tiago.yaml")
+    OmegaConf.update(robot, key, value, force_add=True)
+    with pytest.raises(ValueError, match=message):
+        RobotParams.from_dict(robot)
+
+
+def test_values_are_converted_by_the_annotations() -> None:
+    world = group_of("world/dense.yaml")
+    spec = WorldSpec.from_dict({**world, "arena_size": 14, "obstacle_count": [3, 4]}, seed=0)
+    assert isinstance(spec.arena_size, float) and spec.arena_size == 14.0  # an int is a number
+    assert spec.obstacle_count == (3, 4)  # a list becomes a tuple
+    with pytest.raises(ValueError, match=r"world\.obstacle_count = \[3\]: expected a list of 2"):
+        WorldSpec.from_dict({**world, "obstacle_count": [3]}, seed=0)
+    with pytest.raises(ValueError, match=r"world\.obstacle_count\[1\] = 4\.5: expected an integer"):
+        WorldSpec.from_dict({**world, "obstacle_count": [3, 4.5]}, seed=0)
+    with pytest.raises(ValueError, match=r"world\.randomize\.light = 'yes': expected true or false"):
+        WorldSpec.from_dict({**world, "randomize": {**world["randomize"], "light": "yes"}}, seed=0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Selection:
+    limit: float | None
+    names: tuple[str, ...]
+
+
+def test_an_optional_field_takes_null_and_a_variable_tuple_any_length() -> None:
+    assert build_dataclass(Selection, {"limit": None, "names": []}) == Selection(None, ())
+    assert build_dataclass(Selection, {"limit": 2, "names": ["a", "b"]}) == Selection(2.0, ("a", "b"))
+    with pytest.raises(ValueError, match=r"limit = 'x': expected a number or null"):
+        build_dataclass(Selection, {"limit": "x", "names": []})

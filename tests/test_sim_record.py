@@ -120,6 +120,6 @@ def test_same_seed_gives_bitwise_identical_recordings() -> None:
 
 
 def test_a_world_without_goals_stalls_instead_of_looping_forever() -> None:
-    cramped = WorldSpec(family="sparse", seed=1, arena_size=3.0, obstacle_count=(0, 0))  # L_0 < D + safe_d
+    cramped = replace(spec("sparse", 1), arena_size=3.0, obstacle_count=(0, 0))  # L_0 < D + safe_d
     with Simulator(cramped, ROBOT, 1) as sim, pytest.raises(AcquisitionStalled, match="no recording"):
         next(record(sim, replace(PARAMS, timeout_s=2.0), 1, np.random.default_rng(0)))

@@ -9,14 +9,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from pipeline.runtime.config import compose
 from sim.obstacles import ObstacleSpec
 from sim.params import Randomize, RobotParams, WorldSpec
 from sim.simulator import STAMP_BASE, STAMP_PER_SEED, Simulator
 from sim.types import Pose2D
 
-ROBOT = RobotParams()
-PLAIN = WorldSpec(family="sparse", seed=5, obstacle_count=(0, 0),
-                  randomize=Randomize(floor=False, walls=False, obstacles=False, light=False))
+CFG = compose(["world=sparse"])
+ROBOT = RobotParams.from_dict(CFG.robot)
+PLAIN = replace(WorldSpec.from_dict(CFG.world, 5), obstacle_count=(0, 0),
+                randomize=Randomize(floor=False, walls=False, obstacles=False, light=False))
 RED = (1.0, 0.0, 0.0, 1.0)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import colorsys
 import math
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -83,7 +84,7 @@ def test_unknown_palette_is_disjoint(client: int) -> None:
 
 
 def test_clearance_and_free_space_of_a_placed_box(client: int) -> None:
-    world = build_world(client, WorldSpec(family="sparse", seed=0, obstacle_count=(0, 0)),
+    world = build_world(client, replace(spec("sparse", 0), obstacle_count=(0, 0)),
                         extra_obstacles=(ObstacleSpec("box", 2.0, 1.0, (1.0, 0.4), yaw=math.pi / 2),))
     (box,) = world.obstacles
     assert box.radius == pytest.approx(math.hypot(0.5, 0.2))

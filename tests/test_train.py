@@ -18,7 +18,7 @@ from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, load_export, loa
 from pipeline.learning.training import lr_scheduler
 from pipeline.runtime import config
 from pipeline.runtime.errors import ConfigError
-from pipeline.train import fit_settings, run
+from pipeline.train import run, train_settings
 from testing.datasets import write_synthetic_dataset
 
 
@@ -84,7 +84,8 @@ def test_flip_moves_left_obstacle_and_column_zero_to_the_right() -> None:
 
 def test_random_flip_keeps_every_frame_consistent_with_its_labels() -> None:
     images, labels, mask = obstacle_on_the_left(64)
-    augmenter = Augmenter(Augmentation(flip=True), (8, 16, 3), 64, torch.Generator().manual_seed(0))
+    flip = Augmentation(flip=True, color_gain=0.0, noise_std=0.0)
+    augmenter = Augmenter(flip, (8, 16, 3), 64, torch.Generator().manual_seed(0))
     out_images, out_labels, out_mask = augmenter(images, labels, mask)
     assert out_images.shape == (64, 3, 8, 16)  # float (N, 3, H, W) for the network
     obstacle_right = out_images[:, :, :, -4:].mean(dim=(1, 2, 3)) > 100
@@ -96,7 +97,7 @@ def test_random_flip_keeps_every_frame_consistent_with_its_labels() -> None:
 
 def test_colour_and_noise_stay_in_pixel_range() -> None:
     images, labels, mask = obstacle_on_the_left(8)
-    augmenter = Augmenter(Augmentation(color_gain=0.5, noise_std=50.0), (8, 16, 3), 8,
+    augmenter = Augmenter(Augmentation(flip=False, color_gain=0.5, noise_std=50.0), (8, 16, 3), 8,
                           torch.Generator().manual_seed(0))
     out, out_labels, _ = augmenter(images, labels, mask)
     assert out.min() >= 0 and out.max() <= 255
@@ -146,7 +147,7 @@ def test_cosine_schedule_falls_from_lr_to_zero_over_all_steps() -> None:
 
 def test_unknown_schedule_is_refused_by_name(tmp_path: Path, dataset_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"train\.lr_schedule='step'"):
-        fit_settings(tiny_cfg(tmp_path, dataset_path, lr_schedule="step").train)
+        train_settings(tiny_cfg(tmp_path, dataset_path, lr_schedule="step").train)
 
 
 def test_selection_on_val_auc(tmp_path: Path, dataset_path: Path) -> None:

@@ -11,8 +11,38 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.bags.names import FrameNames, TopicNames
 from pipeline.labelling.labels import Tolerances, grid_from_cfg
-from pipeline.runtime.config import container, params_hash
+from pipeline.runtime.config import build_settings, container, params_hash
 from pipeline.runtime.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class ToleranceParams:
+    """`extract.tolerance`: how far a sample may lie from d_k straight ahead (metres, degrees)."""
+
+    forward: float
+    lateral: float
+    heading_deg: float
+
+    def tolerances(self) -> Tolerances:
+        return Tolerances(self.forward, self.lateral, math.radians(self.heading_deg))
+
+
+@dataclass(frozen=True)
+class ExtractParams:
+    """The `extract` group, typed: the labelling's tolerances and image size, the stage's input and splits."""
+
+    input_dir: str
+    min_valid_beam_fraction: float
+    tolerance: ToleranceParams
+    sync_tolerance_s: float
+    image_width: int
+    image_height: int
+    val_fraction: float
+    preview_frames: int
+
+    @classmethod
+    def from_group(cls, group: DictConfig) -> ExtractParams:
+        return build_settings(cls, group, "extract")
 
 
 @dataclass(frozen=True)
@@ -32,9 +62,9 @@ class ExtractSettings:
 
     @classmethod
     def from_cfg(cls, cfg: DictConfig) -> ExtractSettings:
-        ex, robot = cfg.extract, cfg.robot
+        ex, robot = ExtractParams.from_group(cfg.extract), cfg.robot
         grid = grid_from_cfg(cfg)
-        min_valid = float(ex.min_valid_beam_fraction)
+        min_valid = ex.min_valid_beam_fraction
         if not 0.0 <= min_valid <= 1.0:
             raise ConfigError(f"extract.min_valid_beam_fraction must lie in [0, 1], got {min_valid}")
         return cls(
@@ -44,11 +74,10 @@ class ExtractSettings:
             edges=grid.range_edges,
             threshold=grid.threshold,
             min_valid_beam_fraction=min_valid,
-            tolerances=Tolerances(float(ex.tolerance.forward), float(ex.tolerance.lateral),
-                                  math.radians(float(ex.tolerance.heading_deg))),
-            sync_tolerance=float(ex.sync_tolerance_s),
-            image_size=(int(ex.image_width), int(ex.image_height)),
-            default_mount_yaw=float(robot.laser.mount_yaw),
+            tolerances=ex.tolerance.tolerances(),
+            sync_tolerance=ex.sync_tolerance_s,
+            image_size=(ex.image_width, ex.image_height),
+            default_mount_yaw=float(robot.laser.mount_yaw),  # extract reads no other robot key
         )
 
 

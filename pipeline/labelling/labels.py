@@ -12,20 +12,32 @@ from dataclasses import dataclass
 import numpy as np
 from omegaconf import DictConfig
 
+from pipeline.runtime.config import build_settings
 from pipeline.runtime.errors import ConfigError
 from sim.geometry import wrap_angle
 from sim.grid import LabelGrid, beam_columns
 
 
+@dataclass(frozen=True)
+class GridParams:
+    """The `grid` group: P distances up to D (`spacing` of eq. 8), R ranges over `span_deg`, the threshold."""
+
+    distance: float
+    positions: int
+    spacing: str
+    ranges: int
+    span_deg: float
+    threshold: float
+
+
 def grid_from_cfg(cfg: DictConfig) -> LabelGrid:
     """The label grid of the `grid` group: what extract labels, and what the patrols' laser driver sees."""
-    grid = cfg.grid
-    if int(grid.ranges) < 1:
+    grid = build_settings(GridParams, cfg.grid, "grid")
+    if grid.ranges < 1:
         raise ConfigError(f"grid.ranges must be at least 1, got {grid.ranges}")
     try:
-        return LabelGrid.from_settings(float(grid.distance), int(grid.positions), str(grid.spacing),
-                                       math.radians(float(grid.span_deg)), int(grid.ranges),
-                                       float(grid.threshold))
+        return LabelGrid.from_settings(grid.distance, grid.positions, grid.spacing,
+                                       math.radians(grid.span_deg), grid.ranges, grid.threshold)
     except ValueError as exc:
         raise ConfigError(f"grid: {exc}") from exc
 

@@ -5,7 +5,6 @@ conversion so it costs a few memory passes per batch, not a Python loop per samp
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 from torch import Tensor
@@ -17,14 +16,9 @@ NOISE_BANK_BATCHES = 4  # the noise bank holds this many batches of N(0, 1) pixe
 class Augmentation:
     """Switches of `cfg.train.augment`; a zero gain or noise turns that part off."""
 
-    flip: bool = False
-    color_gain: float = 0.0
-    noise_std: float = 0.0
-
-    @classmethod
-    def from_dict(cls, cfg: dict[str, Any]) -> Augmentation:
-        return cls(flip=bool(cfg.get("flip", False)), color_gain=float(cfg.get("color_gain", 0.0)),
-                   noise_std=float(cfg.get("noise_std", 0.0)))
+    flip: bool
+    color_gain: float
+    noise_std: float
 
 
 def flip_horizontal(images: Tensor, labels: Tensor, mask: Tensor,

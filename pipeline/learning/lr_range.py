@@ -39,7 +39,7 @@ def lr_range_test(probe: nn.Module, generator: torch.Generator, frames: Frames, 
     """Train the throw-away network `probe` for up to `steps` batches at growing rates (it is spoilt)."""
     optimizer = torch.optim.Adam(probe.parameters(), lr=min_lr)
     sampler = BatchSampler(train_idx, settings.batch_size, generator)
-    augmenter = Augmenter(settings.augmentation, frames.frame_shape, settings.batch_size,
+    augmenter = Augmenter(settings.augment, frames.frame_shape, settings.batch_size,
                           generator)
     growth = (max_lr / min_lr) ** (1.0 / max(steps - 1, 1))
     lrs, losses, smoothed = [], [], []

@@ -34,7 +34,7 @@ class FitSettings:
     epochs: int
     steps_per_epoch: int
     select_on: str
-    augmentation: Augmentation
+    augment: Augmentation
     eval_batch_size: int
 
 
@@ -123,7 +123,7 @@ def fit(net: nn.Module, frames: Frames, train_idx: Tensor, val_idx: Tensor, sett
     optimizer = torch.optim.Adam(net.parameters(), lr=settings.lr)
     scheduler = lr_scheduler(optimizer, settings.lr_schedule, settings.epochs * settings.steps_per_epoch)
     sampler = BatchSampler(train_idx, settings.batch_size, generator)
-    augmenter = Augmenter(settings.augmentation, frames.frame_shape, settings.batch_size,
+    augmenter = Augmenter(settings.augment, frames.frame_shape, settings.batch_size,
                           generator)
     by_auc = settings.select_on == "val_auc"
     history: list[EpochRecord] = []

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from pipeline.reporting.inputs import STAGES, RunOutputs
+from pipeline.runtime.config import build_settings
 from pipeline.runtime.errors import InputFileError
 
 _CELLS_NAMED = 4  # a finding names this many NaN cells, then counts the rest
@@ -209,30 +210,45 @@ def _recorded_wall_times(outputs: RunOutputs) -> dict[str, float]:
     return times
 
 
-def monitor_run(outputs: RunOutputs, checks: Mapping[str, Any]) -> Monitoring:
-    """Every check on the run's outputs, with the thresholds of `report.checks`."""
-    epochs = int(checks["trend_epochs"])
-    low, high = checks["positive_rate"]
+@dataclass(frozen=True)
+class Checks:
+    """The thresholds of `report.checks` (conf/report)."""
+
+    bottleneck_share: float
+    acquisition_efficiency: float
+    unknown_fraction: float
+    invalid_beam_fraction: float
+    positive_rate: tuple[float, float]
+    trend_epochs: int
+    overfit_rise: float
+    underfit_drop: float
+
+
+def monitor_run(outputs: RunOutputs, group: Mapping[str, Any]) -> Monitoring:
+    """Every check on the run's outputs, with the thresholds of the `report.checks` group."""
+    checks = build_settings(Checks, group, "report.checks")
+    epochs = checks.trend_epochs
+    low, high = checks.positive_rate
 
     def loss_column(column: str) -> list[float]:
         return outputs.csv_column("train", "loss.csv", column)
 
     runs: dict[str, Callable[[], list[Finding]]] = {
-        "bottleneck": lambda: bottleneck(_recorded_wall_times(outputs), max_share=checks["bottleneck_share"]),
+        "bottleneck": lambda: bottleneck(_recorded_wall_times(outputs), max_share=checks.bottleneck_share),
         "acquisition speed": lambda: acquisition_speed(
             outputs.value("acquire", "frames_per_s"), outputs.value("acquire", "limit_frames_per_s"),
-            min_efficiency=checks["acquisition_efficiency"],
+            min_efficiency=checks.acquisition_efficiency,
         ),
         "acquisition incidents": lambda: acquisition_incidents(
             outputs.value("acquire", "collisions"), outputs.value("acquire", "state_timeouts")
         ),
         "unknown labels": lambda: unknown_labels(
             outputs.value("extract", "labels.unplaced_fraction_per_distance"),
-            max_fraction=checks["unknown_fraction"],
+            max_fraction=checks.unknown_fraction,
         ),
         "invalid laser beams": lambda: invalid_beams(
             outputs.value("extract", "bags.invalid_beam_fraction"),
-            max_fraction=checks["invalid_beam_fraction"],
+            max_fraction=checks.invalid_beam_fraction,
         ),
         "single-class cells (val)": lambda: single_class_cells(
             "val", outputs.value("evaluate", "val.nan_cell_list")
@@ -245,10 +261,10 @@ def monitor_run(outputs: RunOutputs, checks: Mapping[str, Any]) -> Monitoring:
         ),
         "overfitting": lambda: overfitting(
             loss_column("generalization_error"), loss_column("val_loss"),
-            epochs=epochs, min_rise=checks["overfit_rise"],
+            epochs=epochs, min_rise=checks.overfit_rise,
         ),
         "underfitting": lambda: underfitting(
-            loss_column("val_loss"), epochs=epochs, min_drop=checks["underfit_drop"]
+            loss_column("val_loss"), epochs=epochs, min_drop=checks.underfit_drop
         ),
     }
     findings: list[Finding] = []

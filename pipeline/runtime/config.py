@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
@@ -24,6 +24,9 @@ from yaml import YAMLError
 
 from pipeline.runtime.config_schema import Schema, build_schema, problems
 from pipeline.runtime.errors import ConfigError
+from sim.typed import build_dataclass
+
+T = TypeVar("T")
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 CONF_DIR = PROJECT_ROOT / "conf"
@@ -119,3 +122,13 @@ def require(cfg: DictConfig, key: str) -> Any:
     if value is None:
         raise ConfigError(f"parameter {key!r} is missing")
     return value
+
+
+def build_settings(cls: type[T], group: Mapping[str, Any], key: str, ignore: frozenset[str] = frozenset(),
+                   **given: Any) -> T:
+    """The settings dataclass `cls` from the config group `key` (`sim.params.build_dataclass`: each field
+    converted and checked by its annotation); a wrong, missing or unknown key is a ConfigError naming it."""
+    try:
+        return build_dataclass(cls, group, ignore, key, **given)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from sim.grid import LabelGrid
-from sim.params import build_dataclass
+from sim.typed import build_dataclass
 from sim.types import Pose2D
 
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from sim.control.motion import Controller, Point, goal_reached
 from sim.geometry import to_robot
+from sim.rollout.scenarios import LoopShape
 from sim.simulator import Simulator
 from sim.types import Command
 
@@ -33,6 +34,19 @@ class Limits:
     timeout_s: float
     max_collisions: int
     goal_tolerance: float
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """The `loop` group: the loops' shape, the control rate and an episode's limits."""
+
+    shape: LoopShape
+    control_hz: float
+    timeout_s: float
+    max_collisions: int
+
+    def limits(self, goal_tolerance: float) -> Limits:
+        return Limits(1.0 / self.control_hz, self.timeout_s, self.max_collisions, goal_tolerance)
 
 
 @dataclass

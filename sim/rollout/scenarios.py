@@ -15,12 +15,24 @@ import numpy as np
 
 from sim.obstacles import Footprints, ObstacleSpec, placed_footprint, random_obstacle
 from sim.params import FAMILIES, WorldSpec
+from sim.typed import build_dataclass
 from sim.types import Pose2D
 
 Point = tuple[float, float]
 DRAWS = 60  # candidate obstacles per placement before the loop is redrawn (deterministic either way)
 ATTEMPTS = 20  # loops drawn for one seed before giving up
 RIM_ANGLES = np.linspace(0.0, 2 * math.pi, 16, endpoint=False)  # circle footprints checked at these
+
+
+@dataclass(frozen=True)
+class LoopShape:
+    """The `loop.shape` group: square side (m), how far obstacles keep from waypoints and from each other,
+    distractors beside the loop per family (inclusive range; a family not named has none)."""
+
+    side: float
+    waypoint_clearance: float
+    gap: float
+    distractors: dict[str, tuple[int, int]]
 
 
 @dataclass(frozen=True)
@@ -35,11 +47,15 @@ class LoopParams:
     robot_radius: float
 
     @classmethod
+    def from_shape(cls, shape: LoopShape, family: str, robot_radius: float) -> LoopParams:
+        """One family's loop of the shape."""
+        return cls(shape.side, shape.waypoint_clearance, shape.gap, shape.distractors.get(family, (0, 0)),
+                   robot_radius)
+
+    @classmethod
     def from_dict(cls, cfg: Mapping[str, Any], family: str, robot_radius: float) -> LoopParams:
-        """One family's loop from a `loop.shape`-shaped mapping (distractors per family, default none)."""
-        distractors = cfg.get("distractors", {}).get(family, (0, 0))
-        return cls(float(cfg["side"]), float(cfg["waypoint_clearance"]), float(cfg["gap"]),
-                   (int(distractors[0]), int(distractors[1])), robot_radius)
+        """One family's loop from a `loop.shape`-shaped mapping."""
+        return cls.from_shape(build_dataclass(LoopShape, cfg, where="loop.shape"), family, robot_radius)
 
 
 @dataclass(frozen=True)
