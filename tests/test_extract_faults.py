@@ -277,6 +277,21 @@ def test_the_manifest_chooses_the_bags(tmp_path: Path) -> None:
     assert sum(str(bags / "rec_07") in line for line in stderr) == 1
 
 
+def test_a_manifest_in_another_order_gives_the_same_dataset(tmp_path: Path) -> None:
+    """The acquisition lists its bags in plan order; the dataset (bag order, and so the seeded split)
+    must be the one the same folder gives without a manifest."""
+    plain, listed = tmp_path / "plain", tmp_path / "listed"
+    for folder in (plain, listed):
+        write_bags(folder / "bags", 5, frames=12)
+    write_manifest(listed / "bags", {"seed": 0, "planned": 5,
+                                     "bags": [{"name": f"rec_{i:02d}"} for i in (3, 0, 4, 1, 2)]})
+    for folder in (plain, listed):
+        assert extract(folder, folder / "bags", "extract.val_fraction=0.4").returncode == 0
+    plain_meta, listed_meta = (read_dataset(f / "data/dataset.h5").meta for f in (plain, listed))
+    assert listed_meta.bag_names == plain_meta.bag_names == sorted(plain_meta.bag_names)
+    assert listed_meta.bag_splits == plain_meta.bag_splits
+
+
 @pytest.mark.parametrize(("payload", "words"), [
     ("{not json", "not valid JSON"),
     ([{"name": "rec_00"}], "expected a JSON object"),

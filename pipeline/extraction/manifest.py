@@ -48,7 +48,7 @@ def bags_to_read(input_dir: Path, ledger: BagLedger) -> list[Path]:
     """The bags to extract. With the acquisition's manifest: exactly those it lists (a listed bag
     missing on disk is skipped with the reason; bags it does not list are kept from an earlier plan
     and counted, not used). Without one (a folder of real bags): every bag found, and each folder
-    holding no bag is named and skipped."""
+    holding no bag is named and skipped. Either way in name order."""
     for partial in sorted(input_dir.glob(f".*{PARTIAL_SUFFIX}")):
         ledger.skipped[partial.name] = "partial bag: its writer has not finished (or was killed)"
     found = find_bags(input_dir)
@@ -64,7 +64,9 @@ def bags_to_read(input_dir: Path, ledger: BagLedger) -> list[Path]:
     if planned is not None and len(names) < planned:
         _warn(f"extract: warning: {manifest} lists {len(names)} of {planned} planned bags: the acquisition "
               "is unfinished; extracting the bags it lists")
-    listed = [input_dir / name for name in names]
+    # In name order, as `find_bags` gives them without a manifest: the dataset (bag order, and so the
+    # seeded split) is the same whether or not the folder carries the acquisition's manifest.
+    listed = sorted(input_dir / name for name in names)
     unlisted = set(found) - set(listed)
     ledger.not_in_manifest = [str(p.relative_to(input_dir)) for p in found if p in unlisted]
     if unlisted:
