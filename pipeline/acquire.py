@@ -26,7 +26,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline.acquisition.patrol import PatrolJob, plan_patrols, record_patrol_job
-from pipeline.acquisition.recording import count, naming_file, save_recording, sensor_costs
+from pipeline.acquisition.recording import count, save_recording, sensor_costs
 from pipeline.bags.names import MANIFEST
 from pipeline.bags.writer import clean_partial_bags
 from pipeline.runtime.cli import run_stage
@@ -205,8 +205,7 @@ def acquire(cfg: DictConfig, out_dir: Path, report_dir: Path) -> dict[str, Any]:
     def write_manifest() -> None:
         bags = [entry for number in range(len(jobs)) if number in entries for entry in entries[number]]
         manifest = {"seed": int(cfg.seed), "planned": len(planned), "bags": bags, "not_in_plan": kept}
-        with naming_file(out_dir / MANIFEST):
-            write_json(out_dir / MANIFEST, manifest)
+        write_json(out_dir / MANIFEST, manifest)  # atomic: a full disk names the manifest
 
     costs: dict[int, tuple[float, float]] = {}
 

@@ -5,8 +5,6 @@ size their plans (one `ConfigError` naming the key, before anything is simulated
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -14,6 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.bags.names import FrameNames, TopicNames
 from pipeline.bags.writer import write_bag
+from pipeline.runtime.atomic import naming_file
 from pipeline.runtime.errors import ConfigError
 from sim.types import Recording
 
@@ -60,17 +59,6 @@ def sensor_costs(sim: Any, calls: int = SENSOR_CALIBRATION_CALLS) -> tuple[float
     for _ in range(calls):
         sim.scan()
     return (middle - start) / calls, (time.perf_counter() - middle) / calls
-
-
-@contextmanager
-def naming_file(path: Path) -> Iterator[None]:
-    """An OSError without a file name (a write to a full disk names none) gets `path` as its file."""
-    try:
-        yield
-    except OSError as exc:
-        if exc.filename is not None:
-            raise
-        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
 
 
 def save_recording(job: BagJob, index: int, recording: Recording, length_m: float, out_dir: Path,

@@ -60,23 +60,30 @@ def publish(tmp: Path, path: Path) -> None:
 
 
 @contextmanager
+def naming_file(path: Path, *aliases: Path) -> Iterator[None]:
+    """An OSError that names no file (a write to a full disk names none), or names one of `aliases` (a
+    temporary name of `path`), is raised again naming `path`, the file the user knows, same errno."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno is None or (exc.filename is not None and Path(exc.filename) not in aliases):
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+
+
+@contextmanager
 def atomic_path(path: Path, keep_suffix: bool = False) -> Iterator[Path]:
     """`with atomic_path(path) as tmp:` write `tmp`; it becomes `path` when the block ends normally
-    and is removed when it raises. An OSError about the temporary file (disk full, permissions) is
-    re-raised naming `path`, the file the user knows, with the same errno."""
+    and is removed when it raises. An OSError about the temporary file (disk full, permissions) names
+    `path` (`naming_file`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temps(path)
     tmp = temp_path(path, keep_suffix)
     try:
-        yield tmp
-        publish(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        # A write error (disk full) carries no file name; one naming the temporary file names ours.
-        if exc.errno is not None and (exc.filename is None or Path(exc.filename) == tmp):
-            raise OSError(exc.errno, exc.strerror, str(path)) from exc
-        raise
+        with naming_file(path, tmp):
+            yield tmp
+            publish(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
