@@ -77,6 +77,7 @@ stages:
       - grid
       - extract
       - acquire.heldout
+      - acquire.validation_family   # its bags are all val
     outs:
       - data/dataset.h5
       - reports/extract
@@ -132,6 +133,7 @@ stages:
       - data/bags
       - pipeline/drive.py
       - pipeline/driving
+      - pipeline/evaluation/intervals.py   # the success rates' Wilson intervals
       - pipeline/bags
       - pipeline/labelling   # the laser oracle the camera is scored against
       - pipeline/learning/model_io.py
@@ -150,6 +152,7 @@ stages:
       - loop
       - controller
       - drive
+      - acquire.heldout.family   # never a validation family
     outs:
       - reports/drive
   report:
@@ -163,6 +166,7 @@ stages:
       - reports/drive
       - pipeline/report.py
       - pipeline/reporting
+      - pipeline/evaluation/intervals.py   # the drive tables' Wilson intervals
       - pipeline/runtime/atomic.py
       - pipeline/runtime/config.py
       - sim/typed.py   # the settings builder of pipeline/runtime/config.py

@@ -1,4 +1,58 @@
 world:
+  obstacles:
+    post:
+      fraction: 0.15
+      radius:
+      - 0.03
+      - 0.08
+    low:
+      fraction: 0.15
+      height:
+      - 0.25
+      - 0.45
+    height:
+    - 0.6
+    - 1.4
+    box:
+    - 0.3
+    - 1.0
+    round:
+    - 0.15
+    - 0.5
+    prism:
+    - 0.25
+    - 0.5
+    prism_sides:
+    - 3
+    - 5
+    - 6
+    bar:
+      length:
+      - 0.6
+      - 1.2
+      width:
+      - 0.15
+      - 0.3
+    wall:
+      length:
+      - 1.5
+      - 3.5
+      width:
+      - 0.12
+      - 0.2
+      height:
+      - 1.0
+      - 1.3
+    brick_wall:
+      length:
+      - 2.0
+      - 4.0
+      width:
+      - 0.25
+      - 0.25
+      height:
+      - 0.9
+      - 1.3
   family: dense
   arena_size: 14.0
   obstacle_count:
@@ -75,6 +129,9 @@ loop:
       unknown:
       - 1
       - 3
+      novel:
+      - 1
+      - 3
   control_hz: 5.0
   timeout_s: 150.0
   max_collisions: 1
@@ -98,6 +155,7 @@ acquire:
         - 3.0
         clearance: 0.35
         horizon: 1.5
+        skip_blocked_row: true
       name: v3
       turn_step_deg: 10.0
       recovery_steps: 100
@@ -121,6 +179,9 @@ acquire:
   heldout:
     family: unknown
     bags: 60
+  validation_family:
+    family: novel
+    bags: 40
   recording_distance: 3.0
   safe_d: 0.45
   margin: 0.3
@@ -148,15 +209,18 @@ extract:
   val_fraction: 0.2
   preview_frames: 12
 model:
-  name: lenet
-  conv_channels:
-  - 8
+  name: resnet
+  stem_channels: 16
+  stage_channels:
   - 16
   - 32
   - 64
-  kernel_size: 3
-  dense_units:
-  - 128
+  blocks_per_stage: 2
+  block: basic
+  head_grid:
+  - 4
+  - 5
+  dense_units: []
   dropout: 0.2
 train:
   loss: bce
@@ -168,12 +232,19 @@ train:
   eval_batch_size: 512
   device: auto
   threads: 2
-  select_on: val_loss
+  select_on: val_auc
   max_dataset_mib: 4096
   augment:
     flip: true
     color_gain: 0.15
+    channel_mix: 0.05
+    contrast: 0.2
+    brightness: 15.0
+    blur: 0.5
     noise_std: 4.0
+    shift_x_px: 2.0
+    shift_y_px: 1.0
+    scale: 0.05
   lr_range_test: false
   lr_range:
     min_lr: 1.0e-06
@@ -211,6 +282,7 @@ controller:
     - 3.0
     clearance: 0.55
     horizon: 1.5
+    skip_blocked_row: false
   name: v3
   turn_step_deg: 10.0
   recovery_steps: 100
@@ -225,10 +297,35 @@ drive:
   - sparse
   - dense
   - unknown
-  seeds: 40
+  validation_families:
+  - sparse
+  - dense
+  - novel
+  arms:
+  - camera
+  - oracle
+  - blind
+  loops:
+    validation: 40
+    test: 100
+    small: 40
+    blind: 10
+  loop_obstacles:
+    standard:
+      post: 0.0
+      low: 0.0
+    small:
+      post: 0.5
+      low: 0.5
   workers: 0
   mirror_average: false
   pair_every: 5
+  failures:
+    head_on_deg: 30.0
+    near_m: 1.0
+    free_below: 0.5
+    stuck_window_s: 20.0
+    stuck_progress_m: 0.5
   prototype:
     empty_frames: 12
     rise: 0.5

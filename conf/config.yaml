@@ -7,7 +7,7 @@ defaults:
   - loop: default     # the waypoint loops: the drive stage, the acquire stage's patrols
   - acquire: default
   - extract: default
-  - model: lenet
+  - model: resnet     # chosen on the validation split and loops over lenet (docs/experiments.md)
   - train: default
   - evaluate: default
   - controller: v3

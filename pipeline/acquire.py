@@ -2,6 +2,9 @@
 
 Work is planned as worlds of `bags_per_world` recordings each, every world seeded from the run's
 seed, its family and its index, so the set of bags does not depend on how many workers share them.
+Besides the training family (`world`) and the `mixed` ones, `acquire.heldout` records the test family and
+`acquire.validation_family` the validation one (new obstacle kinds, the `val` split only); each bag's
+metadata names its family, which is how extract splits them.
 `acquire.patrol` adds whole waypoint loops driven on the laser (pipeline/acquisition/patrol.py), one bag each.
 Bags already recorded with the same recording parameters are reused (thesis 4.4.5 "reuse files"):
 `manifest.json` is rewritten as each world finishes, so a killed run resumes where it stopped. Finished
@@ -30,7 +33,7 @@ from pipeline.acquisition.recording import count, save_recording, sensor_costs
 from pipeline.bags.names import MANIFEST
 from pipeline.bags.writer import clean_partial_bags
 from pipeline.runtime.cli import run_stage
-from pipeline.runtime.config import container, params_hash
+from pipeline.runtime.config import build_settings, container, params_hash
 from pipeline.runtime.errors import ConfigError, SimulationError
 from pipeline.runtime.monitor import StageMonitor, write_json
 from pipeline.runtime.pool import run_jobs
@@ -74,7 +77,7 @@ def world_seed(seed: int, family: str, world_index: int) -> int:
 
 def plan(cfg: DictConfig) -> list[Job]:
     """Every world to simulate: the training family, the `mixed` ones (also for training), the held-out
-    family (the test split), then the patrols (training)."""
+    family (the test split), the validation family (the val split), then the patrols (training)."""
     check_counts(cfg)
     acquire = cfg.acquire
     per_world = int(acquire.bags_per_world)
@@ -82,10 +85,12 @@ def plan(cfg: DictConfig) -> list[Job]:
     families = [(world, int(acquire.bags))]
     mixed_cfg = OmegaConf.select(cfg, "acquire.mixed", default=None)
     mixed = {} if mixed_cfg is None else container(mixed_cfg)
-    heldout = OmegaConf.select(cfg, "acquire.heldout", default=None)
     extra = [(f"acquire.mixed.{family}", {**changes, "family": family}) for family, changes in mixed.items()]
-    if heldout is not None:
-        extra.append(("acquire.heldout", container(heldout)))
+    for key in ("acquire.heldout", "acquire.validation_family"):
+        recorded_apart = OmegaConf.select(cfg, key, default=None)
+        if recorded_apart is not None:
+            extra.append((key, container(recorded_apart)))
+    check_unpatrolled(cfg)
     for key, changes in extra:
         # A family recorded alongside takes the training world's settings, only the keys it names change.
         family_cfg = {**world, **{k: v for k, v in changes.items() if k != "bags"}}
@@ -94,12 +99,14 @@ def plan(cfg: DictConfig) -> list[Job]:
         if int(changes["bags"]) > 0:
             families.append((family_cfg, int(changes["bags"])))
     robot = container(cfg.robot)
+    robot_params = RobotParams.from_dict(robot)
     acquisition = container(acquire)
     jobs = []
     for family_cfg, bags in families:
         family = str(family_cfg["family"])
         if family not in FAMILIES:
             raise ConfigError(f"world family {family!r} is not one of {FAMILIES}")
+        check_world(family_cfg, robot_params)
         # What shapes a recording: the world, the robot, the state machine; never bags or workers.
         recording_params = {"seed": int(cfg.seed), "world": family_cfg, "robot": robot,
                             "acquire": asdict(AcquisitionParams.from_dict(acquisition)),
@@ -125,8 +132,34 @@ def check_counts(cfg: DictConfig) -> None:
     count(cfg, "acquire.workers")
     for family in OmegaConf.select(cfg, "acquire.mixed", default=None) or {}:
         count(cfg, f"acquire.mixed.{family}.bags")
-    if OmegaConf.select(cfg, "acquire.heldout", default=None) is not None:
-        count(cfg, "acquire.heldout.bags")
+    for key in ("acquire.heldout", "acquire.validation_family"):
+        if OmegaConf.select(cfg, key, default=None) is not None:
+            count(cfg, f"{key}.bags")
+
+
+def check_unpatrolled(cfg: DictConfig) -> None:
+    """The validation family is never driven in the training patrols (the held-out one `plan_patrols`
+    refuses itself): a ConfigError naming acquire.patrol.families otherwise."""
+    patrolled = OmegaConf.select(cfg, "acquire.patrol.families", default=None) or []
+    validation = OmegaConf.select(cfg, "acquire.validation_family.family", default=None)
+    bags = OmegaConf.select(cfg, "acquire.validation_family.bags", default=0)
+    if validation is not None and bags and validation in patrolled and count(cfg, "acquire.patrol.loops"):
+        raise ConfigError(f"acquire.patrol.families: {validation!r} is acquire.validation_family.family: "
+                          "its worlds are for choosing on, never for training")
+
+
+def check_world(family_cfg: dict[str, Any], robot: RobotParams) -> None:
+    """The world's settings build (`WorldSpec`), and every obstacle stands above the laser: one the laser
+    cannot see would be labelled free. A ConfigError naming the key otherwise."""
+    spec = build_settings(WorldSpec, family_cfg, "world", seed=0)
+    sizes = spec.obstacles
+    laser = robot.laser.height_m
+    heights = {"low.height": sizes.low.height, "height": sizes.height, "wall.height": sizes.wall.height,
+               "brick_wall.height": sizes.brick_wall.height}
+    for key, (lowest, _) in heights.items():
+        if lowest <= laser:
+            raise ConfigError(f"world.obstacles.{key} = {lowest:g} m at its lowest: expected above the laser "
+                              f"(robot.laser.height_m = {laser:g} m), which must see every obstacle")
 
 
 def record_world(job: WorldJob, out_dir: Path,

@@ -1,10 +1,17 @@
 """The drive stage (thesis 4.4.3-4.5): the exported model as the only obstacle sensor of the avoidance
-controller on waypoint loops of every family, against the laser oracle (upper bound) and a blind
-controller (lower bound); the simulation prototype tests; the drive and bag prediction videos.
+controller on waypoint loops, against the laser oracle (upper bound) and a blind controller (lower
+bound); the simulation prototype tests; the drive and bag prediction videos.
 
-Reads `paths.model` (its `model.ts`) and `paths.bags`; drives the `loop` group's loops, the oracle on the
-`grid` group's threshold; writes `paths.reports.drive` (`metrics.json`, `table.csv`, `prototype.json`,
-`drive.mp4`, `bag_predictions.mp4`).
+Two disjoint loop sets, each from its own seed stream (`loop_seed`): the validation loops of
+`drive.validation_families` (what a model or controller may be chosen on; never the held-out family)
+and the test loops of `drive.families` (reported only). Camera and oracle drive both, blind the first
+`drive.loops.blind` test loops. Each success rate comes with its Wilson 95 % interval, each failed
+episode with its class (pipeline/driving/failures.py).
+
+Reads `paths.model` (its `model.ts`) and `paths.bags` when the camera arm runs (`drive.arms`); drives the
+`loop` group's loops, the oracle on the `grid` group's threshold; writes `paths.reports.drive`
+(`metrics.json`, `table.csv`, `failures.csv`, and with the camera arm `prototype.json`, `drive.mp4`,
+`bag_predictions.mp4`).
 """
 
 from __future__ import annotations
@@ -12,7 +19,7 @@ from __future__ import annotations
 import itertools
 import os
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -22,9 +29,11 @@ from omegaconf import DictConfig
 from pipeline.bags.images import resize_to_model
 from pipeline.bags.names import FrameNames, TopicNames, find_bags
 from pipeline.driving import prototype
-from pipeline.driving.settings import DriveSettings, PrototypeSettings
+from pipeline.driving.failures import CLASSES, Failure, FailureSettings, classify
+from pipeline.driving.settings import DriveSettings, ObstacleShares, PrototypeSettings
 from pipeline.driving.video import write_bag_video, write_drive_video
-from pipeline.labelling.labels import GridParams
+from pipeline.evaluation.intervals import wilson_interval
+from pipeline.labelling.labels import grid_from_cfg
 from pipeline.labelling.oracle import GridGeometry
 from pipeline.learning.model_io import EXPORT_FILE, ExportedModel, load_export
 from pipeline.runtime.cli import run_stage
@@ -39,18 +48,31 @@ from sim.control.motion import Controller
 from sim.grid import LabelGrid
 from sim.params import FAMILIES, RobotParams, WorldSpec
 from sim.rollout.episode import EpisodeResult, Limits, LoopSettings, run_episode
-from sim.rollout.scenarios import LoopParams, Scenario, make_scenario
+from sim.rollout.scenarios import (
+    SMALL_LOOPS,
+    TEST_LOOPS,
+    VALIDATION_LOOPS,
+    LoopParams,
+    Scenario,
+    loop_seed,
+    make_scenario,
+)
 from sim.simulator import Simulator
 
 ARMS = ("camera", "oracle", "blind")  # the model; the laser grid (upper bound); no sensor (lower bound)
+# metric prefix -> seed stream of the loop set; `small`: the test families, every obstacle thin or low
+SETS = {"val": VALIDATION_LOOPS, "test": TEST_LOOPS, "small": SMALL_LOOPS}
+CAMERA_OUTPUTS = ("prototype.json", "drive.mp4", "bag_predictions.mp4")  # written only with the camera arm
 PROTOTYPE_KINDS = ("empty", "distances", "ranges")
 WARMUP_CALLS = 3
 
 
 @dataclass(frozen=True)
 class EpisodeJob:
+    loops: str  # the loop set: a key of SETS
     family: str
-    seed: int
+    index: int  # the loop's number in its set and family
+    seed: int  # its scenario seed
     arm: str
     record: bool = False  # keep frames for drive.mp4
 
@@ -65,6 +87,7 @@ class EpisodeOutcome:
     job: EpisodeJob
     result: EpisodeResult
     loop_length: float
+    failure: Failure | None = None
     pairs: tuple[np.ndarray, np.ndarray] | None = None  # camera arm: (predictions, laser grids)
     frames: list[tuple[np.ndarray, np.ndarray, tuple[float, float, float]]] = field(default_factory=list)
     obstacles: list[tuple[tuple[float, float], float]] = field(default_factory=list)
@@ -75,14 +98,16 @@ class EpisodeOutcome:
 class Context:
     """Everything a worker needs, as plain picklable values."""
 
-    model_path: Path
+    model_path: Path | None  # None: no camera arm, no model loaded
     robot: RobotParams
     world: WorldSpec
+    loop_worlds: dict[str, WorldSpec]  # per loop set: the world with its shares of posts and low obstacles
     loops: dict[str, LoopParams]  # per family: the distractor count differs
     limits: Limits
     controller: dict[str, Any]
-    threshold: float
+    grid: LabelGrid  # the `grid` group's: the oracle's cells when no model gives its own
     pair_every: int
+    failures: FailureSettings
     prototype: PrototypeSettings
     seed: int
     mirror_average: bool  # each frame's prediction averaged with its mirror's (ExportedModel.predict)
@@ -90,15 +115,19 @@ class Context:
 
 @dataclass(frozen=True)
 class Worker:
-    """What a drive worker holds: the context and the export, loaded once per process."""
+    """What a drive worker holds: the context and the export (when the camera arm runs), loaded once per
+    process, and the grid the oracle computes: the model's with the oracle's threshold."""
 
     context: Context
-    model: ExportedModel
-    geometry: GridGeometry  # the model's grid with the oracle's threshold, seen from this robot
+    model: ExportedModel | None
+    geometry: GridGeometry  # seen from this robot
 
     @classmethod
     def load(cls, context: Context) -> Worker:
         """Load the export; one thread, as the latency target is per core."""
+        robot = context.robot
+        if context.model_path is None:
+            return cls(context, None, GridGeometry(context.grid, robot.radius, robot.laser.mount_yaw))
         import torch
 
         torch.set_num_threads(1)
@@ -106,11 +135,13 @@ class Worker:
         height, width = model.image_size
         for _ in range(WARMUP_CALLS):  # TorchScript optimizes on the first calls: not part of the latency
             model.predict(np.zeros((height, width, 3), np.uint8), context.mirror_average)
-        grid = LabelGrid(model.distances, model.range_edges, context.threshold)
-        return cls(context, model, GridGeometry(grid, context.robot.radius, context.robot.laser.mount_yaw))
+        grid = LabelGrid(model.distances, model.range_edges, context.grid.threshold)
+        return cls(context, model, GridGeometry(grid, robot.radius, robot.laser.mount_yaw))
 
     def predict(self, rgb: np.ndarray) -> np.ndarray:
         """(P, R) probabilities of one camera frame."""
+        if self.model is None:
+            raise RuntimeError("the camera arm needs the model: the plan and the context disagree")
         height, width = self.model.image_size
         return self.model.predict(resize_to_model(rgb, width, height), self.context.mirror_average)
 
@@ -124,12 +155,19 @@ class Worker:
 
 
 def scenario_of(job: EpisodeJob, context: Context) -> Scenario:
-    return make_scenario(job.family, job.seed, context.world, context.loops[job.family])
+    return make_scenario(job.family, job.seed, context.loop_worlds[job.loops], context.loops[job.family])
+
+
+def loop_world(world: WorldSpec, shares: ObstacleShares) -> WorldSpec:
+    """`world` with the loop set's shares of posts and low obstacles (the other sizes are the world's)."""
+    sizes = world.obstacles
+    return replace(world, obstacles=replace(sizes, post=replace(sizes.post, fraction=shares.post),
+                                            low=replace(sizes.low, fraction=shares.low)))
 
 
 def run_job(worker: Worker, job: EpisodeJob | PrototypeJob
             ) -> EpisodeOutcome | tuple[str, np.ndarray, np.ndarray]:
-    """One episode, or one prototype test's (predictions, laser grids)."""
+    """One episode with its failure class, or one prototype test's (predictions, laser grids)."""
     context = worker.context
     if isinstance(job, PrototypeJob):
         return job.kind, *_prototype_frames(job.kind, worker)
@@ -137,6 +175,7 @@ def run_job(worker: Worker, job: EpisodeJob | PrototypeJob
     frames: list[tuple[np.ndarray, np.ndarray, tuple[float, float, float]]] = []
     predictions: list[np.ndarray] = []
     truths: list[np.ndarray] = []
+    at_contact: list[tuple[np.ndarray, np.ndarray]] = []  # camera arm: (camera, oracle) grids
     steps = itertools.count()
     with Simulator(scenario.world(context.world), context.robot, scenario.seed, start=scenario.start,
                    extra_obstacles=scenario.obstacles) as sim:
@@ -152,8 +191,12 @@ def run_job(worker: Worker, job: EpisodeJob | PrototypeJob
                     pose = s.ground_truth().pose
                     frames.append((rgb, grid, (pose.x, pose.y, pose.yaw)))
 
+            def on_contact(s: Simulator, grid: np.ndarray) -> None:
+                if not at_contact:  # the refused move left the robot where it saw `grid`: scan there
+                    at_contact.append((grid, worker.oracle_grid(s.scan())))
+
             result = run_episode(sim, scenario.goals, worker.controller_for("camera"), observe,
-                                 worker.predict, context.limits, context.robot.radius, on_step)
+                                 worker.predict, context.limits, context.robot.radius, on_step, on_contact)
         elif job.arm == "oracle":
             result = run_episode(sim, scenario.goals, worker.controller_for("oracle"), Simulator.scan,
                                  worker.oracle_grid, context.limits, context.robot.radius)
@@ -161,11 +204,13 @@ def run_job(worker: Worker, job: EpisodeJob | PrototypeJob
             result = run_episode(sim, scenario.goals, worker.controller_for("blind"), lambda s: None,
                                  lambda _: None, context.limits, context.robot.radius)
         obstacles = [((o.x, o.y), o.radius) for o in sim.world.obstacles]
+    failure = classify(result, context.failures, context.limits.control_dt,
+                       at_contact[0] if at_contact else None, worker.geometry.grid)
     pairs = (np.array(predictions), np.array(truths)) if predictions else None
     if not job.record:
         result.trajectory = []
-    return EpisodeOutcome(job, result, scenario.loop_length, pairs, frames, obstacles if job.record else [],
-                          scenario.waypoints)
+    return EpisodeOutcome(job, result, scenario.loop_length, failure, pairs, frames,
+                          obstacles if job.record else [], scenario.waypoints)
 
 
 def _prototype_frames(kind: str, worker: Worker) -> tuple[np.ndarray, np.ndarray]:
@@ -183,38 +228,81 @@ def _prototype_frames(kind: str, worker: Worker) -> tuple[np.ndarray, np.ndarray
     return np.array([s[0] for s in seen]), np.array([s[1] for s in seen])
 
 
+def set_families(drive: DriveSettings) -> dict[str, list[str]]:
+    """The families each loop set is driven in."""
+    tested = list(drive.families)
+    return {"val": list(drive.validation_families), "test": tested, "small": tested}
+
+
+def check_settings(drive: DriveSettings, heldout: str | None) -> None:
+    """What the plan needs of the `drive` group; one ConfigError naming the key otherwise."""
+    for key, families in (("drive.families", drive.families),
+                          ("drive.validation_families", drive.validation_families)):
+        unknown = sorted(set(families) - set(FAMILIES))
+        if unknown:
+            raise ConfigError(f"{key}: unknown families {unknown}; known: {list(FAMILIES)}")
+        if len(set(families)) < len(families):
+            raise ConfigError(f"{key}: a family is listed twice: {list(families)}")
+    if heldout in drive.validation_families:
+        raise ConfigError(f"drive.validation_families: {heldout!r} is the held-out family "
+                          "(acquire.heldout.family), the test split: nothing may be chosen on it")
+    arms = list(drive.arms)
+    if not arms or set(arms) - set(ARMS) or len(set(arms)) < len(arms):
+        raise ConfigError(f"drive.arms: expected some of {list(ARMS)}, each once, got {arms}")
+    for name in ("standard", "small"):
+        shares: ObstacleShares = getattr(drive.loop_obstacles, name)
+        if shares.post + shares.low > 1.0:
+            raise ConfigError(f"drive.loop_obstacles.{name}: post + low = {shares.post + shares.low:g}: "
+                              "expected at most 1")
+    loops = drive.loops
+    if loops.blind > loops.test:
+        raise ConfigError(f"drive.loops.blind = {loops.blind}: blind drives the first test loops, "
+                          f"of which there are drive.loops.test = {loops.test}")
+    tested = (loops.test + loops.small) * len(drive.families)
+    if not loops.validation * len(drive.validation_families) + tested:
+        raise ConfigError("drive.loops: no loop to drive (validation, test and small loops are all 0)")
+
+
 def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
-    """Every episode (family x seed x arm) and prototype test, slowest first so workers end together."""
+    """Every episode (set x arm x family x loop) and, with the camera arm, the prototype tests: camera and
+    oracle episodes first, blind ones last (the fastest), so the workers end together."""
     drive = DriveSettings.from_group(cfg.drive)
-    families = list(drive.families)
-    unknown = sorted(set(families) - set(FAMILIES))
-    if unknown:
-        raise ConfigError(f"drive.families: unknown families {unknown}; known: {list(FAMILIES)}")
-    seeds = drive.seeds
-    if seeds < 1:
-        raise ConfigError(f"drive.seeds must be >= 1, got {seeds}")
-    video_family = drive.video.family if drive.video.family in families else families[0]
-    episodes = [EpisodeJob(family, 1000 * int(cfg.seed) + k, arm,
-                           record=arm == "camera" and family == video_family and k == 0)
-                for arm in ARMS for family in families for k in range(seeds)]
-    return [*episodes[: 2 * len(families) * seeds], *(PrototypeJob(kind) for kind in PROTOTYPE_KINDS),
-            *episodes[2 * len(families) * seeds:]]
+    check_settings(drive, str(cfg.acquire.heldout.family))
+    counts = {"val": drive.loops.validation, "test": drive.loops.test, "small": drive.loops.small}
+    families = set_families(drive)
+    seed = int(cfg.seed)
+    episodes = [EpisodeJob(loops, family, k, loop_seed(seed, family, k, SETS[loops]), arm)
+                for loops in SETS for arm in ("camera", "oracle") if arm in drive.arms
+                for family in families[loops] for k in range(counts[loops])]
+    camera = [j for j in episodes if j.arm == "camera"]
+    if camera:  # drive.mp4: the first test loop of the video family, else the first camera episode
+        shown = next((j for j in camera if (j.loops, j.family) == ("test", drive.video.family)), camera[0])
+        episodes = [replace(j, record=True) if j == shown else j for j in episodes]
+    blind = [EpisodeJob("test", family, k, loop_seed(seed, family, k, TEST_LOOPS), "blind")
+             for family in families["test"] for k in range(drive.loops.blind)]
+    prototypes = [PrototypeJob(kind) for kind in PROTOTYPE_KINDS] if camera else []
+    return [*episodes, *prototypes, *(blind if "blind" in drive.arms else [])]
 
 
-def make_context(cfg: DictConfig, model_path: Path) -> Context:
+def make_context(cfg: DictConfig, model_path: Path | None) -> Context:
     drive = DriveSettings.from_group(cfg.drive)
     loop = build_settings(LoopSettings, cfg.loop, "loop")
     controller = container(cfg.controller)
     robot = RobotParams.from_dict(cfg.robot)
+    world = WorldSpec.from_dict(cfg.world, int(cfg.seed))
+    shares = drive.loop_obstacles
     return Context(
         model_path=model_path,
         robot=robot,
-        world=WorldSpec.from_dict(cfg.world, int(cfg.seed)),
+        world=world,
+        loop_worlds={"val": loop_world(world, shares.standard), "test": loop_world(world, shares.standard),
+                     "small": loop_world(world, shares.small)},
         loops={family: LoopParams.from_shape(loop.shape, family, robot.radius) for family in FAMILIES},
         limits=loop.limits(float(controller["goal_tolerance"])),
         controller=controller,
-        threshold=build_settings(GridParams, cfg.grid, "grid").threshold,
+        grid=grid_from_cfg(cfg),
         pair_every=drive.pair_every,
+        failures=drive.failures,
         prototype=drive.prototype,
         seed=int(cfg.seed),
         mirror_average=drive.mirror_average,
@@ -230,35 +318,34 @@ def run_all(jobs: list[EpisodeJob | PrototypeJob], context: Context, workers: in
     return results
 
 
-def summarize(outcomes: list[EpisodeOutcome], families: list[str]
+def _mean(values: list[float]) -> float:
+    return float(np.mean(values)) if values else float("nan")
+
+
+def summarize(outcomes: list[EpisodeOutcome], families: dict[str, list[str]]
               ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """DVC metrics `<arm>_<figure>_<family>` (+ `<arm>_success_rate` over all) and the table rows."""
+    """DVC metrics `<set>_<arm>_<figure>_<family>` (and `<set>_<arm>_<figure>` over the set's families),
+    each success rate with its Wilson interval `..._ci95`, and the table rows with the failure counts."""
     metrics: dict[str, Any] = {}
     rows = []
-    for arm in ARMS:
-        for family in [*families, "all"]:
-            group = [o for o in outcomes if o.job.arm == arm and family in (o.job.family, "all")]
-            if not group:
-                continue
-            done = [o for o in group if o.result.success]
-            row = {
-                "arm": arm, "family": family, "episodes": len(group),
-                "success_rate": float(np.mean([o.result.success for o in group])),
-                "collisions": int(sum(o.result.collisions for o in group)),
-                "waypoints_reached": float(np.mean([o.result.waypoints_reached / o.result.waypoints
-                                                    for o in group])),
-                "time_s": float(np.mean([o.result.time_s for o in done])) if done else float("nan"),
-                "path_over_shortest": (float(np.mean([o.result.path_length / o.loop_length for o in done]))
-                                       if done else float("nan")),
-                "min_clearance_m": float(min(o.result.min_clearance for o in group)),
-                "timeouts": int(sum(o.result.timed_out for o in group)),
-            }
-            rows.append(row)
-            suffix = "" if family == "all" else f"_{family}"
-            for key in ("success_rate", "collisions", "waypoints_reached", "time_s", "path_over_shortest",
-                        "min_clearance_m"):
-                value = row[key]
-                metrics[f"{arm}_{key}{suffix}"] = round(value, 4) if isinstance(value, float) else value
+    for loops in SETS:
+        for arm in ARMS:
+            for family in [*families[loops], "all"]:
+                group = [o for o in outcomes
+                         if (o.job.loops, o.job.arm) == (loops, arm) and family in (o.job.family, "all")]
+                if not group:
+                    continue
+                row = _row(loops, arm, family, group)
+                rows.append(row)
+                stem, suffix = f"{loops}_{arm}", "" if family == "all" else f"_{family}"
+                for key in ("success_rate", "collisions", "waypoints_reached", "time_s", "path_over_shortest",
+                            "min_clearance_m"):
+                    value = row[key]
+                    metrics[f"{stem}_{key}{suffix}"] = round(value, 4) if isinstance(value, float) else value
+                metrics[f"{stem}_success_rate{suffix}_ci95"] = [round(row["ci95_low"], 4),
+                                                                round(row["ci95_high"], 4)]
+                if family == "all":
+                    metrics[f"{stem}_failures"] = {kind: row[kind] for kind in (*CLASSES, "stuck")}
     camera = [o.result for o in outcomes if o.job.arm == "camera"]
     for name, clock in (("control_step_ms", "step_ms"), ("control_step_cpu_ms", "step_cpu_ms")):
         steps = np.concatenate([getattr(result, clock) for result in camera] or [np.zeros(0)])
@@ -270,9 +357,42 @@ def summarize(outcomes: list[EpisodeOutcome], families: list[str]
     return metrics, rows
 
 
+def _row(loops: str, arm: str, family: str, group: list[EpisodeOutcome]) -> dict[str, Any]:
+    """One table row: the episodes of a set, arm and family (or all of the set's families)."""
+    done = [o for o in group if o.result.success]
+    low, high = wilson_interval(len(done), len(group))
+    failures = [o.failure for o in group if o.failure is not None]
+    return {
+        "set": loops, "arm": arm, "family": family, "episodes": len(group), "successes": len(done),
+        "success_rate": len(done) / len(group), "ci95_low": low, "ci95_high": high,
+        "collisions": int(sum(o.result.collisions for o in group)),
+        "waypoints_reached": _mean([o.result.waypoints_reached / o.result.waypoints for o in group]),
+        "time_s": _mean([o.result.time_s for o in done]),
+        "path_over_shortest": _mean([o.result.path_length / o.loop_length for o in done]),
+        "min_clearance_m": float(min(o.result.min_clearance for o in group)),
+        **{kind: sum(f.kind == kind for f in failures) for kind in CLASSES},
+        "stuck": sum(bool(f.stuck) for f in failures),
+    }
+
+
 def write_table(path: Path, rows: list[dict[str, Any]]) -> None:
     write_csv(path, list(rows[0]), [[round(v, 4) if isinstance(v, float) else v for v in row.values()]
                                     for row in rows])
+
+
+FAILURE_COLUMNS = ["set", "family", "loop", "seed", "arm", "class", "time_s", "x", "y", "bearing_deg",
+                   "stuck"]
+
+
+def write_failures(path: Path, outcomes: list[EpisodeOutcome]) -> int:
+    """failures.csv: one line per failed episode, in plan order; returns how many."""
+    rows = [[o.job.loops, o.job.family, o.job.index, o.job.seed, o.job.arm, o.failure.kind,
+             round(o.failure.time_s, 2), round(o.failure.x, 3), round(o.failure.y, 3),
+             "" if o.failure.bearing_deg is None else o.failure.bearing_deg,
+             "" if o.failure.stuck is None else str(o.failure.stuck).lower()]
+            for o in outcomes if o.failure is not None]
+    write_csv(path, FAILURE_COLUMNS, rows)
+    return len(rows)
 
 
 def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: list[EpisodeOutcome],
@@ -280,7 +400,7 @@ def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: 
     """The four tests of thesis 4.4.3 by name, each with its numbers and pass/fail."""
     proto = drive.prototype
     pairs: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for family in drive.families:
+    for family in dict.fromkeys([*drive.families, *drive.validation_families]):
         got = [o.pairs for o in outcomes if o.job.arm == "camera" and o.job.family == family and o.pairs]
         if got:
             pairs[family] = (np.concatenate([g[0] for g in got]), np.concatenate([g[1] for g in got]))
@@ -298,56 +418,82 @@ def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: 
     }
 
 
+def _rate(metrics: dict[str, Any], key: str) -> str:
+    if key not in metrics:
+        return "-"
+    low, high = metrics[f"{key}_ci95"]
+    return f"{metrics[key]:.2f} [{low:.2f}, {high:.2f}]"
+
+
 def run(cfg: DictConfig) -> None:
     out = Path(cfg.paths.reports.drive)
-    model_path = Path(cfg.paths.model) / EXPORT_FILE
-    model = load_export(model_path)  # fail here, clearly, before any worker starts
-    bags = find_bags(Path(cfg.paths.bags))
-    if not bags:
-        raise InputFileError(cfg.paths.bags, "no bags for bag_predictions.mp4; run the acquire stage first")
+    drive = DriveSettings.from_group(cfg.drive)
     if cfg.controller.name not in AVOIDANCE:
         raise ConfigError(f"controller.name: unknown controller {cfg.controller.name!r}; "
                           f"expected one of {', '.join(AVOIDANCE)}")
-    context, drive = make_context(cfg, model_path), DriveSettings.from_group(cfg.drive)
-    jobs = plan(cfg)
+    jobs = plan(cfg)  # the settings are checked before anything is loaded
+    camera = "camera" in drive.arms
+    model_path = Path(cfg.paths.model) / EXPORT_FILE
+    model, bags = None, []
+    if camera:
+        model = load_export(model_path)  # fail here, clearly, before any worker starts
+        bags = find_bags(Path(cfg.paths.bags))
+        if not bags:
+            raise InputFileError(cfg.paths.bags,
+                                 "no bags for bag_predictions.mp4; run the acquire stage first")
+    else:  # a camera run's outputs left beside this run's would pass for its own; never delete them
+        stale = [name for name in CAMERA_OUTPUTS if (out / name).exists()]
+        if stale:
+            raise ConfigError(f"paths.reports.drive: {out} holds a camera run's {', '.join(stale)}; a run "
+                              f"without the camera arm writes elsewhere (paths.reports.drive=<folder>)")
+    context = make_context(cfg, model_path if camera else None)
     workers = drive.workers or os.cpu_count() or 1
+    tests: dict[str, Any] = {}
+    video_frames = 0
     with StageMonitor("drive") as monitor:
         results = run_all(jobs, context, workers)
         outcomes = [r for r in results if isinstance(r, EpisodeOutcome)]
-        frames = {r[0]: (r[1], r[2]) for r in results if isinstance(r, tuple)}
-        metrics, rows = summarize(outcomes, list(drive.families))
-        tests = score_prototype(frames, outcomes, drive, drive.prototype.rise)
-        video = drive.video
-        recorded = next(o for o in outcomes if o.job.record)
-        label = f"{recorded.job.family} seed {recorded.job.seed}: {cfg.controller.name}"
-        video_frames = write_drive_video(out / "drive.mp4", recorded.frames, recorded.obstacles,
-                                         recorded.waypoints, label, video.fps, video.frames, video.height)
-        video_frames += write_bag_video(out / "bag_predictions.mp4", bags, model,
-                                        TopicNames.from_cfg(cfg.robot.topics),
-                                        FrameNames.from_cfg(cfg.robot.frames), video.fps,
-                                        video.bag_frames, video.height)
+        metrics, rows = summarize(outcomes, set_families(drive))
+        if model is not None:
+            frames = {r[0]: (r[1], r[2]) for r in results if isinstance(r, tuple)}
+            tests = score_prototype(frames, outcomes, drive, drive.prototype.rise)
+            video = drive.video
+            recorded = next(o for o in outcomes if o.job.record)
+            label = f"{recorded.job.family} seed {recorded.job.seed}: {cfg.controller.name}"
+            video_frames = write_drive_video(out / "drive.mp4", recorded.frames, recorded.obstacles,
+                                             recorded.waypoints, label, video.fps, video.frames, video.height)
+            video_frames += write_bag_video(out / "bag_predictions.mp4", bags, model,
+                                            TopicNames.from_cfg(cfg.robot.topics),
+                                            FrameNames.from_cfg(cfg.robot.frames), video.fps,
+                                            video.bag_frames, video.height)
         monitor.record(len(outcomes), "episodes")
     write_table(out / "table.csv", rows)
-    write_json(out / "prototype.json", tests)
+    failed = write_failures(out / "failures.csv", outcomes)
+    if tests:
+        write_json(out / "prototype.json", tests)
     passed = sum(bool(test["passed"]) for test in tests.values())
     metrics.update({
         "controller": str(cfg.controller.name),
+        "arms": list(drive.arms),
         "episodes": len(outcomes),
+        "failed_episodes": failed,
         "workers": min(workers, len(jobs)),
         "video_frames": video_frames,
-        "prototype_passed": passed,
-        "prototype_total": len(tests),
-        **{f"prototype_{name}_passed": bool(test["passed"]) for name, test in tests.items()},
         "stage": monitor.summary(),
     })
+    if tests:
+        metrics.update({"prototype_passed": passed, "prototype_total": len(tests),
+                        **{f"prototype_{name}_passed": bool(test["passed"]) for name, test in tests.items()}})
     write_json(out / "metrics.json", metrics)
-    if metrics.get("blind_success_rate", 0.0) > 0:  # such a loop has a free straight leg: it tests nothing
+    if metrics.get("test_blind_success_rate", 0.0) > 0:  # a loop with a free straight leg: it tests nothing
         print("drive: warning: the blind controller closed a loop; check loop.shape", file=sys.stderr)
-    print(f"drive: {cfg.controller.name}: camera {metrics.get('camera_success_rate', 0):.2f}, oracle "
-          f"{metrics.get('oracle_success_rate', 0):.2f}, blind {metrics.get('blind_success_rate', 0):.2f} "
-          f"success; control step {metrics.get('control_step_ms_mean', float('nan')):.2f} ms mean "
-          f"({metrics.get('control_step_cpu_ms_mean', float('nan')):.2f} ms CPU); "
-          f"prototype {passed}/{len(tests)} passed")
+    rates = ", ".join(f"{loops} {arm} {_rate(metrics, f'{loops}_{arm}_success_rate')}"
+                      for loops in SETS for arm in drive.arms if f"{loops}_{arm}_success_rate" in metrics)
+    step = "" if "control_step_ms_mean" not in metrics else (
+        f"; control step {metrics['control_step_ms_mean']:.2f} ms mean "
+        f"({metrics['control_step_cpu_ms_mean']:.2f} ms CPU)")
+    print(f"drive: {cfg.controller.name}: success {rates}; {failed} failed episodes (failures.csv){step}"
+          + (f"; prototype {passed}/{len(tests)} passed" if tests else ""))
 
 
 if __name__ == "__main__":

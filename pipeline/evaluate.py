@@ -1,9 +1,11 @@
 """Stage `evaluate`: ROC AUC per (distance, range) cell of the TorchScript export (what `drive` runs) on
-the val split and on the held-out `unknown` family of the test split, with bootstrap intervals
+the val split (new worlds of the trained families, and the validation family) and on the held-out
+`unknown` family of the test split, overall and per val family, with bootstrap intervals over worlds
 (thesis 4.4.1, Fig. 14). The test AUC is reported on its own and feeds no selection."""
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +37,31 @@ class SplitResult:
     probs: np.ndarray
     cells: CellAUC
     summary: AUCSummary
+    groups: int                            # worlds (recording sessions) behind the frames
+    families: dict[str, FamilyResult]      # the same figures on each family's frames alone
+
+
+@dataclass
+class FamilyResult:
+    """The AUC figures of one family's frames within a split."""
+
+    frames: int
+    bags: int
+    groups: int
+    summary: AUCSummary
+
+
+def assess(probs: np.ndarray, labels: np.ndarray, mask: np.ndarray, groups: np.ndarray, reps: int,
+           rng: np.random.Generator) -> tuple[CellAUC, AUCSummary]:
+    """Cell AUCs of (N, P, R) predictions and their summary, with intervals from resampling the frames'
+    groups (worlds): frames of one world are alike, so frames would overstate the evidence."""
+    cells = cell_auc(probs, labels, mask)
+    return cells, summarize(cells, bootstrap_auc(probs, labels, mask, reps, rng, clusters=groups))
+
+
+def stream(seed: int, name: str) -> np.random.Generator:
+    """A generator of its own per bootstrap and figure: adding a family leaves the others' draws alone."""
+    return np.random.default_rng([seed, zlib.crc32(name.encode())])
 
 
 @dataclass(frozen=True)
@@ -43,7 +70,7 @@ class EvaluateSettings:
 
     threads: int
     batch_size: int                          # frames per forward pass
-    bootstrap: int                           # frame resamples for the 95 % intervals
+    bootstrap: int                           # resamples of the worlds for the 95 % intervals
     roc_cells: tuple[tuple[int, int], ...]   # (distance index, range index) of roc.png
     sample_frames: int                       # rows of predictions.png
 
@@ -52,7 +79,7 @@ def run(cfg: DictConfig) -> None:
     ecfg = build_settings(EvaluateSettings, cfg.evaluate, "evaluate")
     torch.set_num_threads(ecfg.threads)
     dataset_path, reports = Path(cfg.paths.dataset), Path(cfg.paths.reports.evaluate)
-    rng = np.random.default_rng(int(cfg.seed))
+    seed = int(cfg.seed)
     with StageMonitor("evaluate") as monitor:
         dataset = read_dataset(dataset_path)
         export_path = Path(cfg.paths.model) / EXPORT_FILE
@@ -64,10 +91,7 @@ def run(cfg: DictConfig) -> None:
             if len(indices) == 0:
                 continue
             probs = predict(export, dataset.images[indices], ecfg.batch_size)
-            labels, mask = dataset.labels[indices], dataset.mask[indices]
-            cells = cell_auc(probs, labels, mask)
-            boot = bootstrap_auc(probs, labels, mask, ecfg.bootstrap, rng)
-            results[split] = SplitResult(indices, probs, cells, summarize(cells, boot))
+            results[split] = split_result(dataset, indices, probs, ecfg.bootstrap, seed, SPLIT_NAMES[split])
         if "val" not in results:
             raise NoUsableInputError(f"{dataset_path}: no val frames to evaluate on")
         reports.mkdir(parents=True, exist_ok=True)
@@ -76,9 +100,31 @@ def run(cfg: DictConfig) -> None:
                           {SPLIT_NAMES[s]: r.cells.auc for s, r in results.items()},
                           dataset.meta.distances, dataset.meta.range_edges)
         write_roc(reports, results["val"], dataset, list(ecfg.roc_cells))
-        write_predictions(reports / "predictions.png", results["val"], dataset, ecfg.sample_frames, rng)
+        write_predictions(reports / "predictions.png", results["val"], dataset, ecfg.sample_frames,
+                          stream(seed, "predictions"))
         monitor.record(sum(len(r.indices) for r in results.values()), "frames")
     write_json(reports / "metrics.json", evaluation_metrics(results, dataset, ecfg.bootstrap, monitor))
+
+
+def split_result(dataset: Dataset, indices: np.ndarray, probs: np.ndarray, reps: int, seed: int,
+                 name: str) -> SplitResult:
+    """The AUC figures of one split's frames `indices` (predictions `probs`), overall and per family."""
+    labels, mask, groups = dataset.labels[indices], dataset.mask[indices], dataset.frame_groups(indices)
+    bags = dataset.bag_index[indices]
+    frame_family = np.asarray(dataset.meta.bag_families, dtype=object)[bags]
+    cells, summary = assess(probs, labels, mask, groups, reps, stream(seed, name))
+    names = sorted(set(frame_family))
+    families = {}
+    for family in names:
+        own = frame_family == family
+        if len(names) > 1:
+            _, summary_of_family = assess(probs[own], labels[own], mask[own], groups[own], reps,
+                                          stream(seed, f"{name}/{family}"))
+        else:
+            summary_of_family = summary  # the split's own frames
+        families[family] = FamilyResult(int(own.sum()), len(np.unique(bags[own])), len(set(groups[own])),
+                                        summary_of_family)
+    return SplitResult(indices, probs, cells, summary, len(set(groups)), families)
 
 
 def check_compatible(export: ExportedModel, dataset: Dataset, export_path: Path) -> None:
@@ -146,19 +192,39 @@ def write_predictions(path: Path, result: SplitResult, dataset: Dataset, count: 
 
 def evaluation_metrics(results: dict[str, SplitResult], dataset: Dataset, reps: int,
                        monitor: StageMonitor) -> dict[str, Any]:
-    """Headline means (`mean_auc_val`, `test_unknown_auc_mean`) and one detail block per split."""
+    """Headline means (`mean_auc_val`, `test_unknown_auc_mean`), the val mean of each family
+    (`val_auc_<family>`), the worst distance row of each split (`<split>_min_row_auc`), the split sizes
+    in worlds (`<split>_groups`) and one detail block per split."""
     val = results["val"].summary
     metrics: dict[str, Any] = {"mean_auc_val": _number(val.mean), "mean_auc_val_ci95": _numbers(val.mean_ci)}
     if "test" in results:
         test = results["test"].summary
         metrics["test_unknown_auc_mean"] = _number(test.mean)
         metrics["test_unknown_auc_mean_ci95"] = _numbers(test.mean_ci)
-        bags = np.unique(dataset.bag_index[results["test"].indices])
-        metrics["test_families"] = sorted({dataset.meta.bag_families[b] for b in bags})
+        metrics["test_families"] = sorted(results["test"].families)
+    for family, of_family in results["val"].families.items():
+        metrics[f"val_auc_{family}"] = _number(of_family.summary.mean)
+        metrics[f"val_auc_{family}_ci95"] = _numbers(of_family.summary.mean_ci)
+    for split, result in results.items():
+        metrics[f"{SPLIT_NAMES[split]}_min_row_auc"] = _number(_min_row(result.summary)[1])
+    train_bags = [b for b, s in enumerate(dataset.meta.bag_splits) if s == "train"]
+    metrics["train_groups"] = len({dataset.meta.bag_groups[b] for b in train_bags})
+    for split, result in results.items():
+        metrics[f"{SPLIT_NAMES[split]}_groups"] = result.groups
     for split, result in results.items():
         summary = result.summary
+        row, _ = _min_row(summary)
         metrics[SPLIT_NAMES[split]] = {
             "frames": len(result.indices),
+            "bags": len(np.unique(dataset.bag_index[result.indices])),
+            "groups": result.groups,
+            "per_family": {family: {"frames": f.frames, "bags": f.bags, "groups": f.groups,
+                                    "auc_mean": _number(f.summary.mean),
+                                    "auc_mean_ci95": _numbers(f.summary.mean_ci),
+                                    "auc_per_range": _numbers(f.summary.per_range)}
+                           for family, f in result.families.items()},
+            "min_row_distance_m": None if row is None else float(dataset.meta.distances[row]),
+            "min_row_auc_ci95": None if row is None else _numbers(summary.per_distance_ci[row]),
             "auc_per_range": _numbers(summary.per_range),
             "auc_per_range_ci95": _numbers(summary.per_range_ci),
             "auc_per_distance": _numbers(summary.per_distance),
@@ -169,6 +235,15 @@ def evaluation_metrics(results: dict[str, SplitResult], dataset: Dataset, reps: 
     metrics.update(distances=[float(d) for d in dataset.meta.distances], bootstrap=reps,
                    inference="TorchScript export " + EXPORT_FILE, stage=monitor.summary())
     return metrics
+
+
+def _min_row(summary: AUCSummary) -> tuple[int | None, float]:
+    """The distance row with the lowest mean AUC, and that mean (None and NaN when no row has one)."""
+    rows = summary.per_distance
+    if not np.isfinite(rows).any():
+        return None, float("nan")
+    row = int(np.nanargmin(rows))
+    return row, float(rows[row])
 
 
 def _number(value: float) -> float | None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
@@ -24,11 +25,11 @@ from pipeline.extraction.ledger import BagLedger
 from pipeline.extraction.manifest import bags_to_read
 from pipeline.extraction.preview import preview_counts, preview_indices
 from pipeline.extraction.settings import ExtractParams, ExtractSettings, labelling_hash
-from pipeline.extraction.splits import assign_splits, bag_family
+from pipeline.extraction.splits import assign_splits, bag_family, bag_group
 from pipeline.extraction.statistics import LabelStatistics
 from pipeline.runtime.cli import run_stage
 from pipeline.runtime.csvfile import LF, write_csv
-from pipeline.runtime.errors import BagError, NoUsableInputError
+from pipeline.runtime.errors import BagError, ConfigError, NoUsableInputError
 from pipeline.runtime.monitor import StageMonitor, write_json
 from pipeline.runtime.progress import bar
 
@@ -55,8 +56,20 @@ def _check_invalid_beams(name: str, path: Path, fraction: float, settings: Extra
               "are unknown")
 
 
+def _split_families(cfg: DictConfig) -> tuple[str | None, str | None]:
+    """The held-out family (all `test`) and the validation family (all `val`); either may be absent
+    (configs for real bags have no `acquire` group). One family cannot be both."""
+    heldout = OmegaConf.select(cfg, "acquire.heldout.family", default=None)
+    validation = OmegaConf.select(cfg, "acquire.validation_family.family", default=None)
+    if heldout is not None and heldout == validation:
+        raise ConfigError(f"acquire.validation_family.family = {validation!r} is also "
+                          "acquire.heldout.family: its bags cannot be both val and test")
+    return heldout, validation
+
+
 def run(cfg: DictConfig) -> None:
     settings, stage = ExtractSettings.from_cfg(cfg), ExtractParams.from_group(cfg.extract)
+    heldout, validation = _split_families(cfg)  # checked before any bag is read
     input_dir, report_dir = Path(stage.input_dir), Path(cfg.paths.reports.extract)
     positions, ranges = len(settings.distances), len(settings.edges) - 1
     width, height = settings.image_size
@@ -98,18 +111,19 @@ def run(cfg: DictConfig) -> None:
                 preview.append((labelled.images[i], labelled.labels[i], labelled.mask[i], name))
             stats.add(labelled, contents.duplicates, name, straight=contents.metadata.get("kind") != "patrol")
             _check_invalid_beams(name, path, stats.invalid_beam_fraction[name], settings, write)
-            ledger.use(name, digest, bag_family(contents.metadata))
+            ledger.use(name, digest, bag_family(contents.metadata), bag_group(name, contents.metadata))
             elapsed = max(progress.format_dict["elapsed"], 1e-9)
             progress.set_postfix_str(f"{stats.frames / elapsed:.0f} frames/s", refresh=False)
         if not ledger.names:
             raise NoUsableInputError(f"{input_dir}: no usable bag ({len(ledger.skipped)} skipped, "
                                      f"{len(ledger.duplicates)} duplicates; reasons above)")
-        heldout = OmegaConf.select(cfg, "acquire.heldout.family", default=None)
-        splits = assign_splits(ledger.families, heldout, stage.val_fraction, int(cfg.seed))
+        splits = assign_splits(ledger.groups, ledger.families, heldout, validation, stage.val_fraction,
+                               int(cfg.seed))
         writer.finish(DatasetMeta(
             distances=settings.distances, range_edges=settings.edges, threshold=settings.threshold,
             tolerances=settings.tolerances.as_tuple(), params_hash=labelling_hash(cfg),
             bag_names=ledger.names, bag_hashes=ledger.hashes, bag_families=ledger.families, bag_splits=splits,
+            bag_groups=ledger.groups,
         ))
         monitor.record(stats.frames, "frames")
     _write_reports(report_dir, monitor, stats, ledger, splits, settings)
@@ -129,11 +143,25 @@ def _write_reports(report_dir: Path, monitor: StageMonitor, stats: LabelStatisti
                  "per_split": {s: splits.count(s) for s in ("train", "val", "test")},
                  "per_family": {f: ledger.families.count(f) for f in sorted(set(ledger.families))},
                  "invalid_beam_fraction": stats.bags_with_invalid_beams(), **ledger.counts()},
+        "groups": _group_counts(ledger, splits),
         "labels": stats.summary(),
     }
     write_json(report_dir / "metrics.json", metrics)
     _write_cell_csv(report_dir / "positive_rate.csv", stats.positive / np.maximum(stats.known, 1), settings)
     _write_cell_csv(report_dir / "unknown_fraction.csv", 1.0 - stats.known / max(stats.frames, 1), settings)
+
+
+def _group_counts(ledger: BagLedger, splits: list[str]) -> dict[str, Any]:
+    """Worlds (or recording sessions) per split, and per family and split: the split's unit."""
+    by_family: dict[str, dict[str, set[str]]] = {}
+    for group, family, split in zip(ledger.groups, ledger.families, splits, strict=True):
+        by_family.setdefault(family, {}).setdefault(split, set()).add(group)
+    return {
+        "per_split": {s: len({g for g, t in zip(ledger.groups, splits, strict=True) if t == s})
+                      for s in ("train", "val", "test")},
+        "per_family": {f: {s: len(groups) for s, groups in sorted(split_groups.items())}
+                       for f, split_groups in sorted(by_family.items())},
+    }
 
 
 def _write_cell_csv(path: Path, values: np.ndarray, settings: ExtractSettings) -> None:

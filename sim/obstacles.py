@@ -3,6 +3,9 @@ footprints (convex polygons and circles, the shapes' cross-section at every heig
 and the seeded random draw of one obstacle per world family.
 
 Footprints answer the free-space and collision queries without PyBullet, which keeps them exact and fast.
+Every shape is widest at the floor (cones and tiers narrow upwards, a dome's cap is as wide as its
+plinth, a gate's rail spans its frame, stacked boxes shrink): no part overhangs the footprint, so the
+footprint is what the laser sees at any height up to the shape's, and what the robot touches.
 """
 
 from __future__ import annotations
@@ -13,16 +16,43 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim import textures
-from sim.params import WorldSpec
+from sim.params import Span, WorldSpec
 
 Rgba = tuple[float, float, float, float]
-SHAPES = ("box", "cylinder", "wall", "brick_wall", "prism", "plus", "ell", "tiered")
+SHAPES = ("box", "cylinder", "wall", "brick_wall", "prism", "plus", "ell", "tiered",
+          "cone", "dome", "gate", "stack")
+ROUND = ("cylinder", "tiered", "cone", "dome")  # circular footprints, size (radius, ...)
+RECTANGULAR = ("box", "wall", "brick_wall", "gate", "stack")  # size (length, width)
+TEXTURED = ("box", "cylinder", "wall", "prism", "cone", "dome", "gate", "stack")  # patterns on half of them
+CONE_TOP = (0.0, 0.5)  # a cone's top radius, share of its base: a point up to a frustum
+POST_CONE_TOP = (0.5, 0.9)  # a tapering pole
+DOME_PLINTH = 0.2  # least share of a dome's height below its cap: the cap's radius is at most 0.8 height
+
+
+@dataclass(frozen=True)
+class ShapeSet:
+    """A family's shapes: standing obstacles (repeats weight the draw), posts and low obstacles."""
+
+    standing: tuple[str, ...]
+    post: tuple[str, ...]
+    low: tuple[str, ...]
+
+
+# Posts and low obstacles keep each family's character: its own kinds of shape, in its own look.
+FAMILY_SHAPES: dict[str, ShapeSet] = {
+    "sparse": ShapeSet(("box", "cylinder"), ("cylinder", "box"), ("box", "cylinder")),
+    "dense": ShapeSet(("box", "cylinder", "box", "cylinder", "wall", "brick_wall"), ("cylinder", "box"),
+                      ("box", "cylinder")),
+    "unknown": ShapeSet(("prism", "plus", "ell", "tiered"), ("prism",), ("prism", "plus", "ell", "tiered")),
+    "novel": ShapeSet(("cone", "dome", "gate", "stack"), ("cone", "dome"), ("cone", "dome", "stack")),
+}
 
 
 @dataclass(frozen=True)
 class ObstacleSpec:
-    """One obstacle to place. `size`: box/wall/brick_wall/plus/ell (length, width); cylinder/tiered
-    (radius,); prism (radius, sides). `texture` is a PNG path or None for plain `rgba`."""
+    """One obstacle to place. `size`: box/wall/brick_wall/plus/ell/gate/stack (length, width);
+    cylinder/tiered/dome (radius,); cone (radius, top radius); prism (radius, sides). `texture` is a PNG
+    path or None for plain `rgba`."""
 
     shape: str
     x: float
@@ -106,9 +136,9 @@ def regular_polygon(radius: float, sides: int) -> np.ndarray:
 
 def local_footprint(spec: ObstacleSpec) -> tuple[list[np.ndarray], list[tuple[float, float, float]]]:
     """The shape's footprint in its own frame: (polygons, circles)."""
-    if spec.shape in ("box", "wall", "brick_wall"):
+    if spec.shape in RECTANGULAR:
         return [rectangle(spec.size[0], spec.size[1])], []
-    if spec.shape in ("cylinder", "tiered"):
+    if spec.shape in ROUND:
         return [], [(0.0, 0.0, spec.size[0])]
     if spec.shape == "prism":
         return [regular_polygon(spec.size[0], int(spec.size[1]))], []
@@ -135,39 +165,86 @@ def opaque(rgb: tuple[float, float, float]) -> Rgba:
     return (float(rgb[0]), float(rgb[1]), float(rgb[2]), 1.0)
 
 
+def uniform(rng: np.random.Generator, span: Span) -> float:
+    """A value drawn uniformly in the range [lo, hi]."""
+    return float(rng.uniform(*span))
+
+
+def pick(rng: np.random.Generator, options: tuple[str, ...]) -> str:
+    """One of `options`, each as likely (repeats weight it)."""
+    return str(options[int(rng.integers(len(options)))])
+
+
+def _footprint_size(shape: str, rng: np.random.Generator, spec: WorldSpec) -> tuple[float, ...]:
+    """The footprint of a standing or low obstacle of `shape`, from the world's size distributions."""
+    sizes = spec.obstacles
+    if shape in ("box", "stack"):
+        return (uniform(rng, sizes.box), uniform(rng, sizes.box))
+    if shape in ("cylinder", "tiered", "dome"):
+        return (uniform(rng, sizes.round),)
+    if shape == "cone":
+        radius = uniform(rng, sizes.round)
+        return (radius, radius * uniform(rng, CONE_TOP))
+    if shape == "prism":
+        return (uniform(rng, sizes.prism), float(rng.choice(sizes.prism_sides)))
+    if shape in ("plus", "ell", "gate"):
+        return (uniform(rng, sizes.bar.length), uniform(rng, sizes.bar.width))
+    raise ValueError(f"{shape!r} has no standing size; known: {SHAPES}")
+
+
+def _post_size(shape: str, rng: np.random.Generator, spec: WorldSpec) -> tuple[float, ...]:
+    """A post's footprint: `radius` is its half-width (a square box post is 2 radius wide)."""
+    radius = uniform(rng, spec.obstacles.post.radius)
+    if shape == "box":
+        return (2 * radius, 2 * radius)
+    if shape == "cone":
+        return (radius, radius * uniform(rng, POST_CONE_TOP))
+    if shape == "prism":
+        return (radius, float(rng.choice(spec.obstacles.prism_sides)))
+    if shape in ("cylinder", "dome"):
+        return (radius,)
+    raise ValueError(f"{shape!r} has no post size; known: {SHAPES}")
+
+
+def _draw_shape(family: str, rng: np.random.Generator,
+                spec: WorldSpec) -> tuple[str, float, tuple[float, ...]]:
+    """(shape, height, size): a post, a low obstacle or a standing one, by the world's fractions."""
+    sizes, shapes = spec.obstacles, FAMILY_SHAPES[family]
+    kind = float(rng.random())
+    if kind < sizes.post.fraction:
+        shape = pick(rng, shapes.post)
+        height = uniform(rng, sizes.height)
+        size = _post_size(shape, rng, spec)
+    else:
+        if kind < sizes.post.fraction + sizes.low.fraction:
+            shape = pick(rng, shapes.low)
+            height = uniform(rng, sizes.low.height)
+        else:
+            shape = pick(rng, shapes.standing)
+            if shape in ("wall", "brick_wall"):
+                slab = sizes.wall if shape == "wall" else sizes.brick_wall
+                return shape, uniform(rng, slab.height), (uniform(rng, slab.length), uniform(rng, slab.width))
+            height = uniform(rng, sizes.height)  # >= 0.6 m: in view at safe_d (camera sees 0.25-0.91 m up)
+        size = _footprint_size(shape, rng, spec)
+    if shape == "dome":  # the cap sits on a plinth: no wider than it, and not below the floor
+        size = (min(size[0], (1.0 - DOME_PLINTH) * height),)
+    return shape, height, size
+
+
 def random_obstacle(family: str, rng: np.random.Generator, spec: WorldSpec,
                     x: float, y: float) -> ObstacleSpec:
-    """One random obstacle of the family's shape set, look drawn from the family's palette."""
-    unknown = family == "unknown"
-    shapes = {"sparse": ("box", "cylinder"),
-              "dense": ("box", "cylinder", "box", "cylinder", "wall", "brick_wall"),
-              "unknown": ("prism", "plus", "ell", "tiered")}[family]
-    shape = str(shapes[int(rng.integers(len(shapes)))])
+    """One random obstacle of the family's shape sets (`FAMILY_SHAPES`), sized by `spec.obstacles`, its
+    look drawn from the family's palette."""
+    shape, height, size = _draw_shape(family, rng, spec)
     yaw = float(rng.uniform(-math.pi, math.pi))
-    height = float(rng.uniform(0.6, 1.4))  # >= 0.6 m: in view at safe_d (camera sees 0.25-0.91 m up)
-    size: tuple[float, ...]
-    if shape == "box":
-        size = (float(rng.uniform(0.3, 1.0)), float(rng.uniform(0.3, 1.0)))
-    elif shape in ("cylinder", "tiered"):
-        size = (float(rng.uniform(0.15, 0.5)),)
-    elif shape == "wall":
-        size = (float(rng.uniform(1.5, 3.5)), float(rng.uniform(0.12, 0.2)))
-        height = float(rng.uniform(1.0, 1.3))
-    elif shape == "brick_wall":
-        size, height = (float(rng.uniform(2.0, 4.0)), 0.25), float(rng.uniform(0.9, 1.3))
-    elif shape == "prism":
-        size = (float(rng.uniform(0.25, 0.5)), float(rng.choice([3, 5, 6])))
-    else:  # plus, ell
-        size = (float(rng.uniform(0.6, 1.2)), float(rng.uniform(0.15, 0.3)))
-    color = textures.random_color(rng, unknown)
+    palette = textures.PALETTES[family]
+    color = textures.random_color(rng, palette)
     texture = None
     if not spec.randomize.obstacles:
-        color = {"box": (0.7, 0.2, 0.2), "cylinder": (0.2, 0.3, 0.7), "wall": (0.6, 0.6, 0.6),
-                 "brick_wall": (0.6, 0.3, 0.2)}.get(shape, (0.6, 0.2, 0.6))
+        color = palette.default.get(shape, palette.other)
     if shape == "brick_wall":
         texture = str(textures.write_png(textures.brick(rng, color, (0.8, 0.8, 0.75))))
-    elif spec.randomize.obstacles and shape in ("box", "cylinder", "wall", "prism") and rng.random() < 0.5:
-        patterns = textures.OBSTACLE_PATTERNS[unknown]
-        pattern = patterns[int(rng.integers(len(patterns)))]
-        texture = str(textures.write_png(pattern(rng, color, textures.random_color(rng, unknown))))
+    elif spec.randomize.obstacles and shape in TEXTURED and rng.random() < 0.5:
+        pattern = palette.obstacle_patterns[int(rng.integers(len(palette.obstacle_patterns)))]
+        texture = str(textures.write_png(pattern(rng, color, textures.random_color(rng, palette))))
     return ObstacleSpec(shape, x, y, size, height, yaw, opaque(color), texture)

@@ -80,7 +80,86 @@ class Randomize:
     light: bool
 
 
-FAMILIES = ("sparse", "dense", "unknown")
+# Appended only: a family's index seeds its worlds and loops. `novel` is the validation family (new
+# obstacle kinds, never trained on), `unknown` the held-out test family.
+FAMILIES = ("sparse", "dense", "unknown", "novel")
+
+Span = tuple[float, float]  # metres, an inclusive range [lo, hi] drawn uniformly
+
+
+def check_span(key: str, span: Span) -> None:
+    """A ValueError naming `world.obstacles.<key>` unless 0 < lo <= hi."""
+    lo, hi = span
+    if not 0.0 < lo <= hi:
+        raise ValueError(f"world.obstacles.{key} = {list(span)}: expected a range 0 < lo <= hi")
+
+
+@dataclass(frozen=True)
+class Posts:
+    """Thin full-height obstacles (poles, table and chair legs): `fraction` of the draws, footprint radius."""
+
+    fraction: float
+    radius: Span
+
+
+@dataclass(frozen=True)
+class LowObstacles:
+    """The family's compact shapes at low heights (stools, boxes on the floor): `fraction` of the draws."""
+
+    fraction: float
+    height: Span
+
+
+@dataclass(frozen=True)
+class Bars:
+    """Long thin parts: the bars of plus and ell, the frame of a gate (length across, width deep)."""
+
+    length: Span
+    width: Span
+
+
+@dataclass(frozen=True)
+class Slab:
+    """A wall-like obstacle's length, thickness and height."""
+
+    length: Span
+    width: Span
+    height: Span
+
+
+@dataclass(frozen=True)
+class ObstacleSizes:
+    """The size distributions every family draws its own shapes from (conf/world/obstacles): each obstacle
+    is a post, a low one (by their fractions) or else a standing one of the family's shape set."""
+
+    post: Posts
+    low: LowObstacles
+    height: Span          # standing obstacles and posts
+    box: Span             # each side of boxes and stacked boxes
+    round: Span           # radius of cylinders, tiered cylinders, cones and domes
+    prism: Span           # circumradius of prisms
+    prism_sides: tuple[int, ...]
+    bar: Bars
+    wall: Slab
+    brick_wall: Slab
+
+    def __post_init__(self) -> None:
+        spans = {"post.radius": self.post.radius, "low.height": self.low.height, "height": self.height,
+                 "box": self.box, "round": self.round, "prism": self.prism,
+                 **{f"bar.{k}": v for k, v in vars(self.bar).items()},
+                 **{f"wall.{k}": v for k, v in vars(self.wall).items()},
+                 **{f"brick_wall.{k}": v for k, v in vars(self.brick_wall).items()}}
+        for key, span in spans.items():
+            check_span(key, span)
+        for key, share in (("post.fraction", self.post.fraction), ("low.fraction", self.low.fraction)):
+            if not 0.0 <= share <= 1.0:
+                raise ValueError(f"world.obstacles.{key} = {share}: expected a fraction in [0, 1]")
+        if self.post.fraction + self.low.fraction > 1.0:
+            raise ValueError(f"world.obstacles: post.fraction + low.fraction = "
+                             f"{self.post.fraction + self.low.fraction:g}: expected at most 1")
+        if not self.prism_sides or min(self.prism_sides) < 3:
+            raise ValueError(f"world.obstacles.prism_sides = {list(self.prism_sides)}: "
+                             "expected integers >= 3")
 
 
 @dataclass(frozen=True)
@@ -93,6 +172,7 @@ class WorldSpec:
     min_gap: float  # m between obstacles (and walls): the robot fits through every gap
     shadows: bool
     randomize: Randomize
+    obstacles: ObstacleSizes
 
     def __post_init__(self) -> None:
         if self.family not in FAMILIES:
@@ -109,8 +189,9 @@ class WorldSpec:
 
 # Bump when a change to sim.rollout.acquisition or sim.rollout.recorder alters what `record` makes of the
 # same parameters: bags are reused by a hash of the parameters and this. 3: empty runs counted over the run,
-# not per world.
-ACQUISITION_BEHAVIOUR = 3
+# not per world. 4: every obstacle drawn as a post, a low one or a standing one (sim.obstacles); the
+# searches of states 0 and 6 turn either way (sim.rollout.acquisition).
+ACQUISITION_BEHAVIOUR = 4
 
 
 @dataclass(frozen=True)
@@ -132,6 +213,8 @@ class AcquisitionParams:
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any]) -> AcquisitionParams:
-        """From `cfg.acquire`; the stage's own keys (bags, workers, mixed, heldout, patrol) are ignored."""
-        stage_keys = frozenset({"bags", "bags_per_world", "workers", "mixed", "heldout", "patrol"})
+        """From `cfg.acquire`; the stage's own keys (bags, workers, mixed, heldout, validation_family,
+        patrol) are ignored."""
+        stage_keys = frozenset({"bags", "bags_per_world", "workers", "mixed", "heldout", "validation_family",
+                                "patrol"})
         return build_dataclass(cls, cfg, stage_keys, "acquire")

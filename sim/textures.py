@@ -1,6 +1,7 @@
 """Procedural textures (numpy + cv2) written once to a PNG cache, so PyBullet can load them by file.
 
-Each family draws from its own patterns and hue bands; `unknown` shares none with `sparse`/`dense`.
+Each family draws from its own `Palette` (hue bands and patterns): `sparse` and `dense` share one,
+`unknown` and `novel` share none with them or with each other.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import hashlib
 import os
 import tempfile
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -18,9 +20,10 @@ import numpy as np
 Rgb = tuple[float, float, float]
 SIZE = 128
 
-# Hue bands in degrees: the known families (sparse, dense) and the unknown one never overlap.
+# Hue bands in degrees: the known families (sparse, dense), unknown and novel never overlap (>= 5 deg apart).
 KNOWN_HUES = ((0.0, 40.0), (100.0, 140.0), (200.0, 240.0))
 UNKNOWN_HUES = ((160.0, 190.0), (270.0, 340.0))
+NOVEL_HUES = ((48.0, 92.0), (246.0, 264.0))
 
 
 def cache_dir() -> Path:
@@ -30,12 +33,12 @@ def cache_dir() -> Path:
     return path
 
 
-def random_color(rng: np.random.Generator, unknown: bool, grey_share: float = 0.15) -> Rgb:
-    """A colour from the family's hue bands (known families also get some greys)."""
-    if not unknown and rng.random() < grey_share:
+def random_color(rng: np.random.Generator, palette: Palette) -> Rgb:
+    """A colour from the palette's hue bands, a grey in `grey_share` of the draws."""
+    if palette.grey_share > 0.0 and rng.random() < palette.grey_share:
         v = float(rng.uniform(0.25, 0.9))
         return (v, v, v)
-    bands = UNKNOWN_HUES if unknown else KNOWN_HUES
+    bands = palette.hues
     lo, hi = bands[int(rng.integers(len(bands)))]
     hue = float(rng.uniform(lo, hi)) / 360.0
     return colorsys.hsv_to_rgb(hue, float(rng.uniform(0.5, 1.0)), float(rng.uniform(0.45, 1.0)))
@@ -119,12 +122,62 @@ def terrazzo(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
     return img
 
 
+def rings(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
+    """Concentric rings around a random centre."""
+    n = int(rng.integers(3, 7))
+    i, j = np.indices((SIZE, SIZE))
+    ci, cj = rng.uniform(0.3, 0.7, 2) * SIZE
+    return _two_tone((np.hypot(i - ci, j - cj) * n * 2 // SIZE).astype(int) % 2 == 0, a, b)
+
+
+def chevron(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
+    """Zigzag bands (a herringbone-like V repeated down the texture)."""
+    n, teeth = int(rng.integers(3, 7)), int(rng.integers(2, 5))
+    i, j = np.indices((SIZE, SIZE))
+    zig = np.abs((j * teeth * 2 / SIZE) % 2 - 1) * SIZE / (teeth * 2)
+    return _two_tone(((i + zig) * n // SIZE).astype(int) % 2 == 0, a, b)
+
+
+def mosaic(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
+    """Square cells coloured at random between `a` and `b` (a pixelated camouflage)."""
+    n = int(rng.integers(4, 10))
+    cells = rng.random((n, n)) < 0.5
+    i, j = np.indices((SIZE, SIZE)) * n // SIZE
+    return _two_tone(cells[i, j], a, b)
+
+
+def weave(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
+    """Basket weave: blocks of horizontal and vertical stripes alternating like a checkerboard."""
+    n, stripes = int(rng.integers(2, 5)), 3
+    i, j = np.indices((SIZE, SIZE))
+    block = (i * n // SIZE + j * n // SIZE) % 2 == 0
+    along = np.where(block, i, j) * n * stripes * 2 // SIZE
+    return _two_tone(along % 2 == 0, a, b)
+
+
 Pattern = Callable[[np.random.Generator, Rgb, Rgb], np.ndarray]
 
-# Obstacle and floor patterns (brick: dense's brick wall only), keyed by `unknown` (True: unknown family).
-OBSTACLE_PATTERNS: dict[bool, tuple[Pattern, ...]] = {
-    False: (checker, hstripes), True: (dots, diagonal, blobs)}
-FLOOR_PATTERNS: dict[bool, tuple[Pattern, ...]] = {False: (tiles, planks), True: (terrazzo, blobs)}
+
+@dataclass(frozen=True)
+class Palette:
+    """A family's look: hue bands, the share of greys, obstacle and floor patterns, and the colour of
+    every shape when obstacles are not randomized (`default`, by shape; `other` for the rest)."""
+
+    hues: tuple[tuple[float, float], ...]
+    grey_share: float
+    obstacle_patterns: tuple[Pattern, ...]
+    floor_patterns: tuple[Pattern, ...]
+    default: dict[str, Rgb]
+    other: Rgb
+
+
+# Brick: dense's brick wall only. Unknown shares no pattern with the known families, novel none with either.
+KNOWN = Palette(KNOWN_HUES, 0.15, (checker, hstripes), (tiles, planks),
+                {"box": (0.7, 0.2, 0.2), "cylinder": (0.2, 0.3, 0.7), "wall": (0.6, 0.6, 0.6),
+                 "brick_wall": (0.6, 0.3, 0.2)}, (0.6, 0.6, 0.6))
+UNKNOWN = Palette(UNKNOWN_HUES, 0.0, (dots, diagonal, blobs), (terrazzo, blobs), {}, (0.6, 0.2, 0.6))
+NOVEL = Palette(NOVEL_HUES, 0.0, (rings, chevron, mosaic), (weave, mosaic), {}, (0.75, 0.7, 0.15))
+PALETTES: dict[str, Palette] = {"sparse": KNOWN, "dense": KNOWN, "unknown": UNKNOWN, "novel": NOVEL}
 
 
 def write_png(img: np.ndarray) -> Path:

@@ -1,4 +1,4 @@
-"""Seeded arenas for the families sparse / dense / unknown: floor, walls, light and obstacles in
+"""Seeded arenas for the families sparse / dense / unknown / novel: floor, walls, light and obstacles in
 PyBullet, with the free-space queries on their exact footprints (`sim.obstacles`)."""
 
 from __future__ import annotations
@@ -132,16 +132,16 @@ def _draw_light(rng: np.random.Generator, spec: WorldSpec) -> Light:
 
 def _add_floor(client: int, rng: np.random.Generator, spec: WorldSpec) -> None:
     """A visual-only floor quad at z = 0 with its texture tiled every 1-2 m (rays never go down)."""
-    unknown, kw = spec.family == "unknown", {"physicsClientId": client}
+    palette, kw = textures.PALETTES[spec.family], {"physicsClientId": client}
     half = spec.arena_size / 2 + WALL_THICKNESS
     tiles = 2 * half / float(rng.uniform(1.0, 2.0))
     mesh = {"vertices": [[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]],
             "indices": [0, 1, 2, 0, 2, 3], "normals": [[0.0, 0.0, 1.0]] * 4,
             "uvs": [[0.0, 0.0], [tiles, 0.0], [tiles, tiles], [0.0, tiles]]}
     if spec.randomize.floor:
-        patterns = textures.FLOOR_PATTERNS[unknown]
+        patterns = palette.floor_patterns
         pattern = patterns[int(rng.integers(len(patterns)))]
-        img = pattern(rng, textures.random_color(rng, unknown), textures.random_color(rng, unknown))
+        img = pattern(rng, textures.random_color(rng, palette), textures.random_color(rng, palette))
         rgba: Rgba = (1.0, 1.0, 1.0, 1.0)
     else:
         img, rgba = textures.tiles(rng, (0.55, 0.55, 0.55), (0.4, 0.4, 0.4)), (1.0, 1.0, 1.0, 1.0)
@@ -152,12 +152,12 @@ def _add_floor(client: int, rng: np.random.Generator, spec: WorldSpec) -> None:
 def _add_walls(world: World, rng: np.random.Generator) -> None:
     """The arena's four walls: bodies with collision shapes so the laser sees them."""
     spec, kw = world.spec, {"physicsClientId": world.client}
-    unknown = spec.family == "unknown"
-    color = textures.random_color(rng, unknown) if spec.randomize.walls else (0.85, 0.85, 0.8)
+    palette = textures.PALETTES[spec.family]
+    color = textures.random_color(rng, palette) if spec.randomize.walls else (0.85, 0.85, 0.8)
     texture = None
     if spec.randomize.walls:  # horizontal bands survive the box's stretched UVs along a 14 m wall
         texture = p.loadTexture(str(textures.write_png(
-            textures.hstripes(rng, color, textures.random_color(rng, unknown)))), **kw)
+            textures.hstripes(rng, color, textures.random_color(rng, palette)))), **kw)
     for q in world._wall_polygons():
         lo, hi = q.min(0), q.max(0)
         ext = [*((hi - lo) / 2), spec.wall_height / 2]

@@ -14,8 +14,15 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from pipeline.evaluation.intervals import wilson_interval
+
 POSITIONS, RANGES = 4, 3
-FAMILIES = ("sparse", "dense", "unknown")
+FAMILIES = ("sparse", "dense", "unknown")  # the test loops' families
+VALIDATION_FAMILIES = ("sparse", "dense", "novel")
+# (set, arm, families, episodes per family, closed loops per family)
+DRIVE_RUNS = [("val", "camera", VALIDATION_FAMILIES, 10, 8), ("val", "oracle", VALIDATION_FAMILIES, 10, 10),
+              ("test", "camera", FAMILIES, 20, 16), ("test", "oracle", FAMILIES, 20, 20),
+              ("test", "blind", FAMILIES, 5, 0)]
 
 
 def png(width: int = 8, height: int = 6) -> bytes:
@@ -34,21 +41,35 @@ def _stage_block(wall_s: float, items: float, unit: str) -> dict[str, Any]:
             "peak_rss_mib": 512.0}
 
 
+def drive_groups() -> list[tuple[str, str, str, int, int]]:
+    """(set, arm, family or `all`, episodes, closed loops) of the drive fixture, in table.csv's order."""
+    return [(loops, arm, family, n * (len(families) if family == "all" else 1),
+             closed * (len(families) if family == "all" else 1))
+            for loops, arm, families, n, closed in DRIVE_RUNS for family in [*families, "all"]]
+
+
+def _failure_counts(arm: str, failed: int) -> tuple[int, int, int]:
+    """(head_on, side_swipe, misjudged): half the camera's collisions were perception misses."""
+    misjudged = failed // 2 if arm == "camera" else 0
+    return failed - misjudged, 0, misjudged
+
+
 def healthy_metrics() -> dict[str, dict[str, Any]]:
     """The metrics.json of every stage for a small run without bottleneck or anomaly."""
-    drive = {
-        f"{controller}_{measure}_{family}": value
-        for family in FAMILIES
-        for controller, measure, value in (
-            ("camera", "success_rate", 0.8), ("oracle", "success_rate", 1.0), ("blind", "success_rate", 0.1),
-            ("camera", "collisions", 2), ("oracle", "collisions", 0), ("blind", "collisions", 9),
-        )
-    }
+    drive: dict[str, Any] = {}
+    for loops, arm, family, n, closed in drive_groups():
+        key = f"{loops}_{arm}_success_rate" + ("" if family == "all" else f"_{family}")
+        drive[key] = closed / n
+        drive[f"{key}_ci95"] = [round(v, 4) for v in wilson_interval(closed, n)]
     split_block = {
         "frames": 220, "auc_per_range": [0.8, 0.95, 0.82], "auc_per_range_ci95": [[0.75, 0.85]] * RANGES,
         "auc_per_distance": [0.9, 0.88, 0.86, 0.84], "auc_per_distance_ci95": [[0.8, 0.95]] * POSITIONS,
-        "nan_cells": 0, "nan_cell_list": [],
+        "nan_cells": 0, "nan_cell_list": [], "groups": 11, "min_row_distance_m": 3.0,
+        "min_row_auc_ci95": [0.8, 0.88],
     }
+    val_block = {**split_block, "per_family": {
+        "dense": {"frames": 150, "bags": 8, "groups": 8, "auc_mean": 0.9, "auc_mean_ci95": [0.86, 0.93]},
+        "novel": {"frames": 70, "bags": 3, "groups": 3, "auc_mean": 0.81, "auc_mean_ci95": [0.7, 0.9]}}}
     return {
         "acquire": {
             "bags": 6, "bags_reused": 0, "bags_recorded": 6, "frames": 1200, "frames_recorded": 1200,
@@ -80,10 +101,12 @@ def healthy_metrics() -> dict[str, dict[str, Any]]:
         },
         "evaluate": {
             "mean_auc_val": 0.87, "mean_auc_val_ci95": [0.84, 0.9], "test_unknown_auc_mean": 0.71,
-            "test_unknown_auc_mean_ci95": [0.6, 0.8], "val": split_block, "test_unknown": split_block,
+            "test_unknown_auc_mean_ci95": [0.6, 0.8], "val": val_block, "test_unknown": split_block,
+            "val_min_row_auc": 0.84, "test_unknown_min_row_auc": 0.84,
             "distances": [0.75, 1.5, 2.25, 3.0], "stage": _stage_block(5.0, 220, "frames"),
         },
-        "drive": {**drive, "control_step_ms": 3.5, "stage": _stage_block(5.0, 30, "runs")},
+        "drive": {**drive, "control_step_ms_mean": 3.5, "episodes": 285,
+                  "stage": _stage_block(5.0, 285, "episodes")},
     }
 
 
@@ -120,8 +143,13 @@ def write_reports(
          for split in ("val", "test_unknown") for k in range(POSITIONS) for r in range(RANGES)],
     )
     files["drive/table.csv"] = _csv(
-        ["family", "controller", "runs", "success_rate", "collisions"],
-        [[family, controller, 10, 0.8, 2] for family in FAMILIES for controller in ("camera", "oracle")],
+        ["set", "arm", "family", "episodes", "successes", "success_rate", "ci95_low", "ci95_high",
+         "collisions", "waypoints_reached", "time_s", "path_over_shortest", "min_clearance_m",
+         "head_on", "side_swipe", "misjudged", "timeout", "stuck"],
+        [[loops, arm, family, n, closed, closed / n, *wilson_interval(closed, n), n - closed, 0.9,
+          80.0 if closed else "nan", 1.3 if closed else "nan", 0.05,
+          *_failure_counts(arm, n - closed), 0, 0]  # no timeouts
+         for loops, arm, family, n, closed in drive_groups()],
     )
     files["drive/prototype.json"] = json.dumps({
         "empty": {"frames": 20, "max": 0.31, "p95_frame_max": 0.2, "limit": 0.5, "passed": True},

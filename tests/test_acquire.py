@@ -13,7 +13,8 @@ from pipeline.runtime.config import compose
 from pipeline.runtime.errors import ConfigError
 
 SMALL = ["profile=tiny", "acquire.bags=2", "acquire.bags_per_world=1", "acquire.heldout.bags=1",
-         "acquire.recording_distance=1.0"]
+         "acquire.validation_family.bags=0", "acquire.recording_distance=1.0"]
+NO_VALIDATION = "acquire.validation_family.bags=0"
 
 
 def _bag_hashes(directory: Path) -> dict[str, str]:
@@ -29,7 +30,7 @@ def one_worker_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict
 
 def test_plan_splits_bags_into_seeded_worlds() -> None:
     jobs = plan(compose(["acquire.bags=25", "acquire.bags_per_world=10", "acquire.heldout.bags=3",
-                         "acquire.patrol.loops=0"]))
+                         "acquire.patrol.loops=0", NO_VALIDATION]))
     assert [(j.family, j.recordings, j.recorded_before) for j in jobs] == [
         ("dense", 10, 0), ("dense", 10, 10), ("dense", 5, 20), ("unknown", 3, 0)]
     assert len({j.world_seed for j in jobs}) == len(jobs)
@@ -42,7 +43,7 @@ def test_plan_rejects_a_heldout_family_equal_to_the_training_family() -> None:
 
 
 def test_plan_records_mixed_families_with_their_own_changes_to_the_world() -> None:
-    cfg = compose(["acquire.bags=3", "acquire.bags_per_world=2", "acquire.heldout.bags=1",
+    cfg = compose(["acquire.bags=3", "acquire.bags_per_world=2", "acquire.heldout.bags=1", NO_VALIDATION,
                    "acquire.patrol.loops=0", "+acquire.mixed.sparse={bags:3,obstacle_count:[4,6]}"])
     jobs = plan(cfg)
     assert [(j.family, j.recordings) for j in jobs] == [
@@ -55,6 +56,29 @@ def test_plan_records_mixed_families_with_their_own_changes_to_the_world() -> No
         plan(compose(["+acquire.mixed.dense={bags:2}"]))
     with pytest.raises(ConfigError, match=r"acquire\.heldout"):
         plan(compose(["+acquire.mixed.unknown={bags:2}"]))
+
+
+def test_plan_records_the_validation_family_apart_with_the_training_sizes() -> None:
+    small = ["acquire.bags=2", "acquire.bags_per_world=2", "acquire.heldout.bags=1", "acquire.patrol.loops=0"]
+    jobs = plan(compose([*small, "acquire.validation_family.bags=3"]))
+    assert [(j.family, j.recordings) for j in jobs] == [
+        ("dense", 2), ("unknown", 1), ("novel", 2), ("novel", 1)]
+    novel = [j for j in jobs if j.family == "novel"]  # the family the bags' metadata and manifest carry
+    assert all(j.world["family"] == "novel" and j.bag_names[0].startswith("novel-") for j in novel)
+    assert novel[0].world["obstacles"] == jobs[0].world["obstacles"]  # the training world's size draws
+    assert [j.world_seed for j in novel] == [world_seed(7, "novel", index) for index in range(2)]
+    assert "novel" not in {j.family for j in plan(compose([*small, "acquire.validation_family.bags=0"]))}
+    with pytest.raises(ConfigError, match=r"acquire\.validation_family: family 'unknown'"):
+        plan(compose(["acquire.validation_family.family=unknown"]))  # the test family is never validated on
+    with pytest.raises(ConfigError, match=r"acquire\.patrol\.families: 'novel'"):
+        plan(compose(["acquire.patrol.families=[sparse,novel]"]))  # nor trained on in the patrols
+
+
+def test_plan_refuses_obstacles_the_laser_cannot_see() -> None:
+    with pytest.raises(ConfigError, match=r"world\.obstacles\.low\.height = 0\.08 m.*robot\.laser"):
+        plan(compose(["world.obstacles.low.height=[0.08,0.3]"]))
+    with pytest.raises(ConfigError, match=r"world\.obstacles\.post\.radius = \[0\.1, 0\.05\]"):
+        plan(compose(["world.obstacles.post.radius=[0.1,0.05]"]))
 
 
 def test_bag_names_carry_the_recording_parameters() -> None:

@@ -28,7 +28,8 @@ pytestmark = pytest.mark.faults  # the fault and bad-input suite (docs/reliabili
 
 # Eight one-bag worlds of short runs: a couple of seconds, long enough to be killed midway.
 EIGHT = ["profile=tiny", "acquire.bags=8", "acquire.bags_per_world=1", "acquire.heldout.bags=0",
-         "acquire.patrol.loops=0", "acquire.recording_distance=1.0"]
+         "acquire.patrol.loops=0", "acquire.validation_family.bags=0",
+         "acquire.recording_distance=1.0"]
 
 
 def _files(directory: Path) -> dict[str, str]:

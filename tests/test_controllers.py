@@ -18,7 +18,8 @@ from sim.control.motion import Blind, Motion, bearing, goal_reached, polar_goal
 from sim.control.occupancy import OccupancyMap
 from sim.control.zones import Greenlight, greenlight, zone_columns
 from sim.grid import LabelGrid
-from sim.types import LaserScanData, Pose2D
+from sim.types import Pose2D
+from testing.scans import scan_of
 
 P, R = 16, 5
 MOTION = Motion(speed=0.4, gain=1.5, heading_gate=math.radians(25), max_linear=0.5, max_angular=1.0,
@@ -270,16 +271,6 @@ def test_make_controller_builds_each_config(name: str) -> None:
 
 
 # --- laser oracle ----------------------------------------------------------------------------
-
-
-def scan_of(points: list[tuple[float, float]]) -> LaserScanData:
-    """A 666-beam 220 deg scan whose beams hit the nearest of the given points (within a beam)."""
-    angles = np.linspace(-math.radians(110), math.radians(110), 666)
-    ranges = np.full(666, np.inf, np.float32)
-    for x, y in points:
-        beam = int(np.argmin(np.abs(angles - math.atan2(y, x))))
-        ranges[beam] = min(ranges[beam], math.hypot(x, y))
-    return LaserScanData(0.0, float(angles[0]), float(angles[1] - angles[0]), 0.05, 10.0, ranges)
 
 
 def test_laser_grid_rises_at_the_row_of_the_obstacle_and_blocks_beyond() -> None:

@@ -1,9 +1,12 @@
 """The drive stage in the real simulator: scenarios block every leg, the laser oracle closes a loop that
 the blind controller cannot, the camera path runs a real TorchScript export, and the stage writes its
-metrics, table, prototype scores and videos, the same for any worker count."""
+metrics with their intervals, table, failures, prototype scores and videos, the same for any worker
+count; the oracle alone runs without a model."""
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 from pathlib import Path
@@ -20,6 +23,7 @@ from pipeline.labelling.oracle import laser_grid
 from pipeline.learning.model_io import TrainedModel, export_torchscript, load_export
 from pipeline.learning.models import build_model
 from pipeline.runtime import config
+from pipeline.runtime.errors import ConfigError
 from sim.control.controllers import make_controller
 from sim.control.motion import Controller
 from sim.grid import LabelGrid
@@ -126,7 +130,9 @@ def stage_cfg(stage_paths: list[str], tmp_path: Path, export_path: Path, workers
         write_synthetic_bag(bags, "run0")
     return config.compose([
         *stage_paths, f"paths.model={export_path.parent}",
-        "drive.seeds=1", "drive.families=[sparse]",
+        "drive.loops.validation=1", "drive.loops.test=1", "drive.loops.small=1", "drive.loops.blind=1",
+        "drive.families=[sparse]",
+        "drive.validation_families=[dense]",
         "loop.timeout_s=12", f"drive.workers={workers}", "drive.video.frames=20",
         "drive.video.bag_frames=10",
         "drive.prototype.empty_frames=2", "drive.prototype.distances=[1.5,2.5]",
@@ -141,15 +147,62 @@ def test_stage_writes_its_outputs_the_same_for_any_worker_count(tmp_path: Path, 
         drive.run(stage_cfg(stage_paths, tmp_path, export_path, workers))
         out = tmp_path / "reports" / "drive"
         metrics = json.loads((out / "metrics.json").read_text())
-        outputs[workers] = ((out / "table.csv").read_text(), json.loads((out / "prototype.json").read_text()))
-    for key in ("camera_success_rate_sparse", "oracle_success_rate_sparse", "blind_success_rate_sparse",
-                "camera_collisions_sparse", "oracle_collisions_sparse", "blind_collisions_sparse",
+        outputs[workers] = ((out / "table.csv").read_text(), (out / "failures.csv").read_text(),
+                            json.loads((out / "prototype.json").read_text()))
+    for key in ("test_camera_success_rate_sparse", "test_oracle_success_rate_sparse",
+                "test_blind_success_rate_sparse", "val_camera_success_rate_dense",
+                "val_oracle_success_rate_dense", "test_camera_success_rate", "val_camera_success_rate",
+                "test_camera_collisions_sparse", "test_blind_collisions_sparse",
                 "control_step_ms_mean", "control_step_ms_p95", "control_step_cpu_ms_mean"):
         assert key in metrics, key
-    assert metrics["stage"]["wall_s"] > 0 and metrics["episodes"] == 3
-    assert metrics["blind_collisions_sparse"] == 1
-    assert set(outputs[1][1]) == {"unknown_obstacles", "empty_areas", "correct_distances", "correct_ranges"}
+        if "success_rate" in key:
+            low, high = metrics[f"{key}_ci95"]
+            assert 0 <= low <= metrics[key] <= high <= 1, key
+    assert not any(key.startswith("val_blind") for key in metrics)  # blind drives test loops only
+    assert metrics["stage"]["wall_s"] > 0 and metrics["episodes"] == 7
+    assert metrics["test_blind_collisions_sparse"] == 1 and metrics["test_blind_success_rate_ci95"][0] == 0
+    table = list(csv.DictReader(io.StringIO(outputs[1][0])))
+    assert [(row["set"], row["arm"], row["family"]) for row in table] == [
+        ("val", "camera", "dense"), ("val", "camera", "all"), ("val", "oracle", "dense"),
+        ("val", "oracle", "all"), ("test", "camera", "sparse"), ("test", "camera", "all"),
+        ("test", "oracle", "sparse"), ("test", "oracle", "all"), ("test", "blind", "sparse"),
+        ("test", "blind", "all"), ("small", "camera", "sparse"), ("small", "camera", "all"),
+        ("small", "oracle", "sparse"), ("small", "oracle", "all")]
+    failures = list(csv.DictReader(io.StringIO(outputs[1][1])))
+    assert len(failures) == metrics["failed_episodes"] == 7 - sum(int(row["successes"]) for row in table
+                                                                  if row["family"] != "all")
+    [blind] = [row for row in failures if row["arm"] == "blind"]
+    assert (blind["set"], blind["family"], blind["class"]) == ("test", "sparse", "head_on")
+    assert all(row["class"] in ("head_on", "side_swipe", "misjudged", "timeout") for row in failures)
+    assert set(outputs[1][2]) == {"unknown_obstacles", "empty_areas", "correct_distances", "correct_ranges"}
     assert metrics["prototype_total"] == 4
     assert outputs[1] == outputs[2]
     for video in ("drive.mp4", "bag_predictions.mp4"):
         assert (out / video).stat().st_size > 1000
+
+
+def test_the_oracle_alone_drives_without_a_model_or_bags(tmp_path: Path, stage_paths: list[str]) -> None:
+    out = tmp_path / "reports" / "drive"
+    out.mkdir(parents=True)
+    overrides = [*stage_paths, f"paths.model={tmp_path / 'no-model'}", "drive.arms=[oracle]",
+                 "drive.loops.validation=0", "drive.loops.test=1",
+                 "drive.loops.small=0", "drive.loops.blind=0",
+                 "drive.families=[sparse]", "loop.timeout_s=12", "drive.workers=1"]
+    drive.run(config.compose(overrides))
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["episodes"] == 1 and metrics["arms"] == ["oracle"]
+    assert "test_oracle_success_rate_sparse_ci95" in metrics and "control_step_ms_mean" not in metrics
+    assert not (out / "prototype.json").exists()
+
+
+def test_an_oracle_run_refuses_a_folder_with_a_camera_runs_video_and_keeps_it(
+        tmp_path: Path, stage_paths: list[str]) -> None:
+    out = tmp_path / "reports" / "drive"
+    out.mkdir(parents=True)
+    (out / "drive.mp4").write_bytes(b"an earlier run's")
+    cfg = config.compose([*stage_paths, f"paths.model={tmp_path / 'no-model'}", "drive.arms=[oracle]",
+                          "drive.loops.validation=0", "drive.loops.test=1", "drive.loops.small=0",
+                          "drive.loops.blind=0", "drive.families=[sparse]"])
+    with pytest.raises(ConfigError, match=r"drive\.mp4"):
+        drive.run(cfg)
+    assert (out / "drive.mp4").read_bytes() == b"an earlier run's"

@@ -15,7 +15,15 @@ from test_train import tiny_cfg
 
 from pipeline import evaluate, train
 from pipeline.evaluation.auc import bootstrap_auc, cell_auc, summarize, weighted_auc
-from testing.datasets import write_synthetic_dataset
+from testing.datasets import SyntheticBag, write_synthetic_dataset
+
+# train on three worlds; val: new worlds of the trained family and two of a validation family; test: two
+# held-out worlds
+EVALUATION_BAGS = [SyntheticBag(family, split, f"{family}/world-{world}") for family, split, world in (
+    ("dense", "train", 0), ("dense", "train", 0), ("dense", "train", 1), ("dense", "train", 1),
+    ("dense", "train", 2), ("dense", "train", 2), ("dense", "val", 3), ("dense", "val", 3),
+    ("dense", "val", 4), ("novel", "val", 5), ("novel", "val", 6), ("unknown", "test", 7),
+    ("unknown", "test", 8))]
 
 
 def test_cell_auc_equals_sklearn_and_is_nan_for_single_class_cells() -> None:
@@ -69,11 +77,31 @@ def test_bootstrap_intervals_bracket_the_estimate_and_are_seeded() -> None:
     np.testing.assert_array_equal(boot, bootstrap_auc(scores, labels, mask, 100, np.random.default_rng(0)))
 
 
+def test_a_world_repeated_frame_by_frame_is_no_more_evidence_than_once() -> None:
+    """Resampling worlds: 40 worlds of 25 identical frames give the intervals of the 40 frames alone,
+    where resampling frames would treat them as 1000 independent looks (a far narrower interval)."""
+    rng = np.random.default_rng(3)
+    labels = (rng.random((40, 2, 2)) < 0.5).astype(np.uint8)
+    scores = labels * 0.4 + rng.random((40, 2, 2))
+    mask = np.ones((40, 2, 2), bool)
+    repeat = np.repeat(np.arange(40), 25)
+    alone = bootstrap_auc(scores, labels, mask, 200, np.random.default_rng(0))
+    by_world = bootstrap_auc(scores[repeat], labels[repeat], mask[repeat], 200, np.random.default_rng(0),
+                             clusters=repeat)
+    np.testing.assert_allclose(by_world, alone)
+    by_frame = bootstrap_auc(scores[repeat], labels[repeat], mask[repeat], 200, np.random.default_rng(0))
+    cells = cell_auc(scores, labels, mask)
+    world_ci, frame_ci = summarize(cells, by_world).mean_ci, summarize(cells, by_frame).mean_ci
+    assert frame_ci[1] - frame_ci[0] < 0.5 * (world_ci[1] - world_ci[0])
+    one_world = bootstrap_auc(scores, labels, mask, 20, np.random.default_rng(0), clusters=np.zeros(40))
+    assert np.isnan(one_world).all()  # the spread of one world cannot be estimated
+
+
 @pytest.fixture(scope="module")
 def evaluated(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Train the tiny model on the synthetic dataset, then run the evaluate stage on its export."""
     tmp = tmp_path_factory.mktemp("eval")
-    dataset = write_synthetic_dataset(tmp / "dataset.h5", frames=480)
+    dataset = write_synthetic_dataset(tmp / "dataset.h5", frames=520, bags=EVALUATION_BAGS)
     cfg = tiny_cfg(tmp, dataset)
     train.run(cfg)
     OmegaConf.update(cfg, "paths.reports", {"evaluate": str(tmp / "evaluate")}, merge=True)
@@ -93,6 +121,27 @@ def test_evaluate_writes_metrics_with_val_and_held_out_test_auc(evaluated: Path)
     assert len(metrics["val"]["auc_per_range"]) == 3 and len(metrics["val"]["auc_per_distance"]) == 6
     assert metrics["val"]["nan_cells"] == len(metrics["val"]["nan_cell_list"])
     assert set(metrics["stage"]) >= {"wall_s", "throughput", "peak_rss_mib"}
+
+
+def test_evaluate_shows_each_val_family_the_worst_row_and_the_worlds_behind_each_split(evaluated: Path
+                                                                                       ) -> None:
+    metrics = json.loads((evaluated / "metrics.json").read_text())
+    val = metrics["val"]
+    assert set(val["per_family"]) == {"dense", "novel"}
+    assert sum(f["frames"] for f in val["per_family"].values()) == val["frames"] == 5 * 40
+    assert (val["per_family"]["dense"]["groups"], val["per_family"]["novel"]["groups"]) == (2, 2)
+    for family in ("dense", "novel"):
+        assert metrics[f"val_auc_{family}"] == val["per_family"][family]["auc_mean"]
+        low, high = metrics[f"val_auc_{family}_ci95"]
+        assert low <= high
+    # the split's mean pools both families' frames per cell: it is not one of the family means
+    assert metrics["val_auc_dense"] != metrics["mean_auc_val"] != metrics["val_auc_novel"]
+    for split in ("val", "test_unknown"):
+        rows = metrics[split]["auc_per_distance"]
+        assert metrics[f"{split}_min_row_auc"] == min(rows)
+        assert metrics[split]["min_row_distance_m"] == metrics["distances"][rows.index(min(rows))]
+    assert (metrics["train_groups"], metrics["val_groups"], metrics["test_unknown_groups"]) == (3, 4, 2)
+    assert metrics["test_families"] == ["unknown"] and "val_auc_unknown" not in metrics
 
 
 def test_evaluate_writes_per_cell_csv_roc_and_figures(evaluated: Path) -> None:

@@ -48,7 +48,7 @@ def _env() -> dict[str, str]:
 
 def write_bags(bags: Path, count: int, frames: int = 20, **run: object) -> list[Path]:
     return [write_synthetic_bag(bags, f"rec_{i:02d}", SyntheticRun(frames=frames, start=10.0 * i, **run),
-                                metadata={"family": "dense", "seed": str(i)}) for i in range(count)]
+                                metadata={"family": "dense", "world_seed": str(i)}) for i in range(count)]
 
 
 def temp_files(folder: Path) -> list[Path]:
@@ -215,7 +215,7 @@ def test_an_extract_beside_a_live_writer_keeps_that_writer_s_file(tmp_path: Path
         assert temp_files(dataset.parent) == live  # the command removed only dead writers' files
         assert len(read_dataset(dataset)) == 2 * 20
         reference.meta.bag_names = reference.meta.bag_names[:1]
-        for key in ("bag_hashes", "bag_families", "bag_splits"):
+        for key in ("bag_hashes", "bag_families", "bag_splits", "bag_groups"):
             setattr(reference.meta, key, getattr(reference.meta, key)[:1])
         writer.finish(reference.meta)
     assert len(read_dataset(dataset)) == 3

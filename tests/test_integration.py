@@ -137,9 +137,10 @@ def test_stage_outputs_are_the_contracts(tiny_run: TinyRun) -> None:
     manifest = json.loads((repo / "data" / "bags" / "manifest.json").read_text())
     acquire = yaml.safe_load((repo / "params.yaml").read_text())["acquire"]
     patrols = acquire["patrol"]["loops"] * len(acquire["patrol"]["families"])
-    # every planned recording is there: training-family bags, held-out bags and patrol loops
+    # every planned recording is there: training-family bags, held-out and validation bags, patrol loops
     assert [bag["kind"] == "patrol" for bag in manifest["bags"]].count(True) == patrols > 0
-    assert len(manifest["bags"]) == acquire["bags"] + acquire["heldout"]["bags"] + patrols
+    recorded_apart = acquire["heldout"]["bags"] + acquire["validation_family"]["bags"]
+    assert len(manifest["bags"]) == acquire["bags"] + recorded_apart + patrols
     dataset = read_dataset(repo / "data" / "dataset.h5")
     assert len(dataset) > 0 and len(dataset.split_indices("test")) > 0
     assert (repo / "data" / "model" / "model.ts").exists()

@@ -39,8 +39,8 @@ def test_models_are_built_by_registered_name(monkeypatch: pytest.MonkeyPatch) ->
     monkeypatch.setitem(MODELS, "linear", lambda cfg, positions, ranges, image_size, mean, std:
                         torch.nn.Linear(int(cfg["inputs"]), positions * ranges))
     assert build_model({"name": "linear", "inputs": 7}, 4, 3, (16, 20), mean, std).out_features == 12
-    with pytest.raises(ConfigError, match=r"unknown model 'resnet'; registered: lenet, linear"):
-        build_model({**MODEL_CFG, "name": "resnet"}, 4, 3, (16, 20), mean, std)
+    with pytest.raises(ConfigError, match=r"unknown model 'vgg'; registered: lenet, linear, resnet"):
+        build_model({**MODEL_CFG, "name": "vgg"}, 4, 3, (16, 20), mean, std)
 
 
 def frames(n: int = 5) -> np.ndarray:

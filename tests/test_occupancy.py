@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from pipeline.labelling.oracle import laser_grid
 from pipeline.runtime.config import compose
 from sim.control.controllers import make_controller, make_memory
 from sim.control.mapped import VersionThree
@@ -15,11 +16,13 @@ from sim.control.motion import Motion
 from sim.control.occupancy import MapParams, OccupancyMap
 from sim.grid import LabelGrid
 from sim.types import Pose2D
+from testing.scans import scan_of
 
 P, R = 16, 5
 LAYOUT = LabelGrid.from_settings(3.0, P, "linear", math.radians(58), R, 1.0)
 PARAMS = MapParams(threshold=0.35, free_level=0.2, rows=(0, 10), cell=0.1, extent=24.0,
-                   hit=1.0, miss=0.4, occupied=0.5, bounds=(-2.0, 3.0), clearance=0.45, horizon=1.5)
+                   hit=1.0, miss=0.4, occupied=0.5, bounds=(-2.0, 3.0), clearance=0.45, horizon=1.5,
+                   skip_blocked_row=True)
 MOTION = Motion(speed=0.4, gain=1.5, heading_gate=math.radians(25), max_linear=0.5, max_angular=1.0,
                 goal_tolerance=0.3)
 ORIGIN = Pose2D(0.0, 0.0, 0.0)
@@ -65,6 +68,28 @@ def test_a_false_alarm_clears_once_seen_free_twice() -> None:
     assert occupancy.log_odds[cell] == pytest.approx(1.0 - 2 * 0.4)
     occupancy.add(rising(2, 6) * 0.3, ORIGIN)            # between free_level and threshold: no news
     assert occupancy.log_odds[cell] == pytest.approx(1.0 - 2 * 0.4)
+
+
+@pytest.mark.parametrize("skip", [True, False])
+def test_a_thin_post_ahead_is_mapped_where_it_stands_not_as_a_wall_behind_it(skip: bool) -> None:
+    post = [(2.0 + 0.04 * math.cos(a), 0.04 * math.sin(a)) for a in np.linspace(-math.pi, math.pi, 73)]
+    grid = laser_grid(scan_of(post), LAYOUT, robot_radius=0.27)
+    occupancy = fresh(skip_blocked_row=skip)
+    occupancy.add(grid, ORIGIN)
+    cells = occupancy.occupied()
+    # The oracle blocks every range from 1.73 m on (the robot would touch the post there): the outer
+    # ranges rise only at that row; their tips lie 0.7 m past the post and 0.39 m beside it.
+    assert np.hypot(cells[:, 0] - 2.0, cells[:, 1]).min() < 0.1     # the centre range saw the post
+    assert (np.abs(cells[:, 1]).max() < 0.3) == skip
+
+
+def test_a_wide_wall_rising_in_every_range_at_once_is_mapped_in_every_range() -> None:
+    wall = [(2.0, y) for y in np.linspace(-1.5, 1.5, 301)]
+    occupancy = fresh()
+    occupancy.add(laser_grid(scan_of(wall), LAYOUT, robot_radius=0.27), ORIGIN)
+    cells = occupancy.occupied()
+    assert len(cells) == R                                # one tip per range, none dropped
+    assert np.abs(cells[:, 0] - 2.0).max() < 0.3
 
 
 def test_points_outside_the_map_are_dropped() -> None:

@@ -19,6 +19,7 @@ from pipeline.runtime.config import compose
 from pipeline.runtime.errors import ConfigError, SimulationError
 from sim.control.motion import Blind, Motion
 from sim.rollout.patrol import Disturbance, Disturbed
+from sim.rollout.scenarios import PATROL_LOOPS, loop_seed
 from sim.types import Pose2D
 
 MOTION = Motion(speed=0.4, gain=1.5, heading_gate=math.radians(25), max_linear=0.5, max_angular=1.0,
@@ -32,6 +33,9 @@ def test_plan_draws_loops_per_family_on_seeds_the_drive_stage_never_uses() -> No
     patrol_seeds = {j.world_seed for j in plan_patrols(compose())}
     drive_seeds = {j.seed for j in drive.plan(compose()) if isinstance(j, drive.EpisodeJob)}
     assert len(patrol_seeds) == len(plan_patrols(compose())) and not patrol_seeds & drive_seeds
+    seed = int(compose().seed)
+    assert [j.world_seed for j in jobs] == [loop_seed(seed, j.family, j.world_index, PATROL_LOOPS)
+                                          for j in jobs]
     assert plan_patrols(compose(["acquire.patrol.loops=0"])) == []
 
 

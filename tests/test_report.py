@@ -79,8 +79,28 @@ def test_report_from_fixture_outputs_has_every_section_and_no_dead_link(
         assert (reports / link).is_file(), link
     assert "No bottleneck or anomaly found by the checks: bottleneck, acquisition speed," in md
     assert "0.87 \\[0.84, 0.9\\]" in md  # the mean AUC with its interval
+    assert "| val | novel | 0.81 \\[0.7, 0.9\\] | 3 | 70 |" in md  # each val family, in worlds and frames
+    assert "0.84 \\[0.8, 0.88\\] at 3 m" in md  # the worst distance row, and where
     assert "steps\\_per\\_epoch" in tex and "steps_per_epoch" not in tex  # parameter names escaped
     assert "| unknown | false |" in md and "*distances: cases*" in md  # the prototype tests and their cases
+
+
+def test_controller_section_gives_each_loop_sets_success_with_its_interval_and_the_failure_classes(
+    cfg: DictConfig, report_outputs: ReportOutputs
+) -> None:
+    md, tex = _build(cfg, report_outputs())
+    controller = md[md.index("\n## Controller\n"):md.index("\n## Stage timings")]
+    # test loops: camera 16 of 20 per family, oracle 20 of 20, blind 0 of 5, each [Wilson 95 %]
+    assert "| unknown | 0.8 \\[0.584, 0.9193\\] | 1 \\[0.8389, 1\\] | 0 \\[0, 0.4345\\] |" in controller
+    # validation loops (camera and oracle only), novel among them, unknown not
+    validation = controller[controller.index("validation loops"):controller.index("Runs per loop set")]
+    assert "| novel | 0.8 \\[0.4902, 0.9433\\] | 1 \\[0.7225, 1\\] |" in validation
+    assert "unknown" not in validation and "blind" not in validation
+    # the runs, their interval from the counts, and the failure classes
+    assert "| test | camera | unknown | 16 / 20 \\[0.584, 0.9193\\] | 4 |" in controller
+    assert "| test | camera | unknown | 4 | 2 | 0 | 2 | 0 | 0 |" in controller
+    assert "test\\_camera\\_success" not in controller  # in the tables, not repeated as raw metrics
+    assert "validation loops [95\\% interval]" in tex
 
 
 def test_missing_figures_and_stages_are_explained_not_linked(
@@ -267,9 +287,10 @@ def test_comparison_table_sorts_by_mean_auc_and_marks_the_best() -> None:
     table = comparison_table(parse_experiments(json.loads(EXP_SHOW_FIXTURE.read_text())))
     assert table.header == [
         "experiment", "extract.positions", "train.lr", "frames kept", "mean AUC val", "mean AUC unknown",
-        "success dense",
+        "val success", "test success dense",
     ]
-    assert table.rows[0] == ["lr-high (best)", "16", "0.001", "1600", "0.8", "0.616", "0.66"]
+    assert table.rows[0] == ["lr-high (best)", "16", "0.001", "1600", "0.8", "0.616", "0.7", "0.66"]
+    assert table.rows[1][-2:] == ["n/a", "0.66"]  # master: no validation loops driven
     assert [row[0] for row in table.rows[1:]] == ["master", "positions-31"]
 
 

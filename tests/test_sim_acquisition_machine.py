@@ -103,7 +103,15 @@ def test_state0_keeps_rotating_while_conditions_fail() -> None:
     scan = world.scan()
     command = m.step(Observation(0.0, world.pose, scan))
     assert m.state == State.FIND_GOAL
-    assert command.linear == 0.0 and command.angular == PARAMS.turn_speed
+    assert command.linear == 0.0 and abs(command.angular) == PARAMS.turn_speed
+
+
+def test_state0_searches_both_ways_across_seeds() -> None:
+    # Always turning one way put the obstacle of every empty run at the same image edge.
+    world = ToyWorld([(2.0, 0.0, 0.3)])
+    signs = {math.copysign(1.0, machine(seed=seed).step(Observation(0.0, world.pose, world.scan())).angular)
+             for seed in range(12)}
+    assert signs == {1.0, -1.0}
 
 
 def test_state0_timeout_when_boxed_in() -> None:

@@ -68,11 +68,13 @@ def test_conf_groups_build_from_omegaconf() -> None:
     assert_arrived(acquire, group, stage_keys)
     assert_arrived(AcquisitionParams.from_dict(perturbed(group)), perturbed(group), stage_keys)
     assert all(isinstance(angle, float) for angle in acquire.turn_deg)
-    world_group = OmegaConf.load(CONF / "world" / "dense.yaml")
+    world_group = OmegaConf.create(world_of("dense"))
     world = WorldSpec.from_dict(world_group, seed=9)
     assert world.seed == 9
     assert_arrived(world, world_group, set())
-    assert_arrived(WorldSpec.from_dict(perturbed(world_group), seed=9), perturbed(world_group), set())
+    changed = perturbed(world_group)
+    changed.obstacles.post.fraction, changed.obstacles.low.fraction = 0.25, 0.35  # changed, summing <= 1
+    assert_arrived(WorldSpec.from_dict(changed, seed=9), changed, set())
     hash(world)  # frozen and hashable: lists became tuples
 
 
@@ -84,8 +86,13 @@ def group_of(name: str) -> dict[str, Any]:
     return tree
 
 
+def world_of(family: str) -> dict[str, Any]:
+    """A world option file with its `obstacles` group, as Hydra composes it."""
+    return {"obstacles": group_of("world/obstacles/default.yaml"), **group_of(f"world/{family}.yaml")}
+
+
 def test_typos_and_bad_values_are_errors() -> None:
-    acquire, world = group_of("acquire/default.yaml"), group_of("world/dense.yaml")
+    acquire, world = group_of("acquire/default.yaml"), world_of("dense")
     with pytest.raises(ValueError, match="recording_distanse"):
         AcquisitionParams.from_dict({**acquire, "recording_distanse": 3.0})
     with pytest.raises(ValueError, match="family"):
@@ -116,7 +123,7 @@ def test_a_wrong_type_names_the_dotted_key_the_value_and_the_type(key: str, valu
 
 
 def test_values_are_converted_by_the_annotations() -> None:
-    world = group_of("world/dense.yaml")
+    world = world_of("dense")
     spec = WorldSpec.from_dict({**world, "arena_size": 14, "obstacle_count": [3, 4]}, seed=0)
     assert isinstance(spec.arena_size, float) and spec.arena_size == 14.0  # an int is a number
     assert spec.obstacle_count == (3, 4)  # a list becomes a tuple

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 import yaml
 
+from pipeline.runtime.config import compose
 from sim.geometry import beam_points, corridor_length
-from sim.params import AcquisitionParams, RobotParams, WorldSpec
+from sim.params import FAMILIES, AcquisitionParams, RobotParams, WorldSpec
 from sim.rollout.recorder import AcquisitionStalled, record
 from sim.simulator import Simulator
 from sim.types import Recording
@@ -24,7 +25,7 @@ PARAMS = AcquisitionParams.from_dict(ACQUIRE)
 
 
 def spec(family: str, seed: int) -> WorldSpec:
-    return WorldSpec.from_dict(yaml.safe_load((CONF / "world" / f"{family}.yaml").read_text()), seed)
+    return WorldSpec.from_dict(compose([f"world={family}"]).world, seed)  # with its obstacles group
 
 
 def run(family: str, seed: int, n: int, params: AcquisitionParams = PARAMS) -> tuple[list[Recording], int]:
@@ -33,7 +34,7 @@ def run(family: str, seed: int, n: int, params: AcquisitionParams = PARAMS) -> t
         return recordings, sim.collisions
 
 
-@pytest.fixture(scope="module", params=["sparse", "dense", "unknown"])
+@pytest.fixture(scope="module", params=FAMILIES)
 def family_run(request: pytest.FixtureRequest) -> tuple[list[Recording], int]:
     return run(request.param, seed=11, n=3)
 

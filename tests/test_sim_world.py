@@ -6,22 +6,24 @@ import colorsys
 import math
 from collections.abc import Iterator
 from dataclasses import replace
+from functools import cache
 from pathlib import Path
 
 import pytest
-import yaml
 
+from pipeline.runtime.config import compose
 from sim.bullet import connect, p
 from sim.obstacles import ObstacleSpec, placed_footprint
-from sim.params import WorldSpec
-from sim.textures import KNOWN_HUES, UNKNOWN_HUES
+from sim.params import FAMILIES, WorldSpec
+from sim.textures import KNOWN_HUES, NOVEL_HUES, UNKNOWN_HUES
 from sim.world import World, build_world
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+LASER_HEIGHT = float(compose().robot.laser.height_m)
 
 
+@cache
 def spec(family: str, seed: int = 3) -> WorldSpec:
-    return WorldSpec.from_dict(yaml.safe_load((CONF / "world" / f"{family}.yaml").read_text()), seed)
+    return WorldSpec.from_dict(compose([f"world={family}"]).world, seed)  # with its obstacles group
 
 
 @pytest.fixture
@@ -35,7 +37,7 @@ def summary(world: World) -> list[tuple]:
     return [(o.shape, o.x, o.y, o.spec.size, o.spec.rgba, o.spec.texture) for o in world.obstacles]
 
 
-@pytest.mark.parametrize("family", ["sparse", "dense", "unknown"])
+@pytest.mark.parametrize("family", FAMILIES)
 def test_build_is_seeded_and_in_range(client: int, family: str) -> None:
     world = build_world(client, spec(family))
     lo, hi = spec(family).obstacle_count
@@ -47,7 +49,7 @@ def test_build_is_seeded_and_in_range(client: int, family: str) -> None:
     finally:
         p.disconnect(physicsClientId=other)
     for o in world.obstacles:
-        assert o.spec.height >= 0.6  # seen by the laser (0.1 m) and by the camera at safe_d
+        assert o.spec.height >= spec(family).obstacles.low.height[0] > LASER_HEIGHT  # the laser sees it
         polygons, circles = placed_footprint(o.spec)
         inner = polygons[0].mean(axis=0) if polygons else circles[0][:2]
         assert world.clearance(*inner) < 0.0  # its footprint is in the free-space queries
@@ -55,7 +57,7 @@ def test_build_is_seeded_and_in_range(client: int, family: str) -> None:
 
 def test_family_shape_sets() -> None:
     shapes = {}
-    for family in ("sparse", "dense", "unknown"):
+    for family in FAMILIES:
         cid = connect()
         worlds = [build_world(cid, spec(family, seed)) for seed in range(3)]
         shapes[family] = {o.shape for world in worlds for o in world.obstacles}
@@ -63,6 +65,8 @@ def test_family_shape_sets() -> None:
     assert shapes["sparse"] <= {"box", "cylinder"}
     assert {"brick_wall", "wall"} <= shapes["dense"]
     assert shapes["unknown"].isdisjoint(shapes["sparse"] | shapes["dense"])
+    assert shapes["novel"] == {"cone", "dome", "gate", "stack"}
+    assert shapes["novel"].isdisjoint(shapes["sparse"] | shapes["dense"] | shapes["unknown"])
 
 
 def hue_band(rgba: tuple[float, ...]) -> str:
@@ -72,15 +76,19 @@ def hue_band(rgba: tuple[float, ...]) -> str:
         return "grey"
     if any(lo - 1 <= deg <= hi + 1 for lo, hi in UNKNOWN_HUES):
         return "unknown"
+    if any(lo - 1 <= deg <= hi + 1 for lo, hi in NOVEL_HUES):
+        return "novel"
     return "known" if any(lo - 1 <= deg <= hi + 1 for lo, hi in KNOWN_HUES) else "other"
 
 
-def test_unknown_palette_is_disjoint(client: int) -> None:
+def test_unknown_and_novel_palettes_are_disjoint(client: int) -> None:
     worlds = [build_world(client, spec(family)) for family in ("sparse", "dense")]
     known = [hue_band(o.spec.rgba) for world in worlds for o in world.obstacles]
     unknown = [hue_band(o.spec.rgba) for o in build_world(client, spec("unknown")).obstacles]
+    novel = [hue_band(o.spec.rgba) for o in build_world(client, spec("novel")).obstacles]
     assert set(known) <= {"known", "grey"}
     assert set(unknown) == {"unknown"}
+    assert set(novel) == {"novel"}
 
 
 def test_clearance_and_free_space_of_a_placed_box(client: int) -> None:

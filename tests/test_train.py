@@ -1,4 +1,4 @@
-"""Training: masked loss, label-consistent flip augmentation, and a tiny run that learns, reproducibly."""
+"""Training: masked loss, tiny runs that learn (LeNet and the residual network), reproducibly."""
 
 from __future__ import annotations
 
@@ -12,20 +12,26 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.dataset.schema import read_dataset
 from pipeline.evaluation.auc import mean_auc
-from pipeline.learning.augment import Augmentation, Augmenter, flip_horizontal
 from pipeline.learning.losses import masked_loss
 from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, load_export, load_model
+from pipeline.learning.models import to_chw_float
 from pipeline.learning.training import lr_scheduler
 from pipeline.runtime import config
 from pipeline.runtime.errors import ConfigError
 from pipeline.train import run, train_settings
 from testing.datasets import write_synthetic_dataset
 
+# per conf/model option, the sizes that learn the synthetic data in seconds
+TINY_MODELS: dict[str, dict[str, object]] = {
+    "lenet": {"conv_channels": [8, 16], "dense_units": [32]},
+    "resnet": {"stem_channels": 8, "stage_channels": [8, 16], "blocks_per_stage": 1},
+}
 
-def tiny_cfg(tmp_path: Path, dataset: Path, **train: object) -> DictConfig:
+
+def tiny_cfg(tmp_path: Path, dataset: Path, model: str = "lenet", **train: object) -> DictConfig:
     """The real composition, shrunk to a model and schedule that learn the synthetic data in seconds."""
-    cfg = config.compose()
-    OmegaConf.update(cfg, "model", {"conv_channels": [8, 16], "dense_units": [32]}, merge=True)
+    cfg = config.compose([f"model={model}"])
+    OmegaConf.update(cfg, "model", TINY_MODELS[model], merge=True)
     OmegaConf.update(cfg, "paths", {"dataset": str(dataset), "model": str(tmp_path / "model"),
                                     "reports": {"train": str(tmp_path / "reports")}}, merge=True)
     OmegaConf.update(cfg, "train", {
@@ -64,47 +70,6 @@ def test_loss_is_averaged_over_known_labels_only() -> None:
     assert masked_loss(logits, labels, torch.zeros_like(mask), "mse").item() == 0.0
 
 
-def obstacle_on_the_left(n: int, ranges: int = 4) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    images = torch.zeros(n, 8, 16, 3, dtype=torch.uint8)  # uint8 (N, H, W, 3), as the dataset stores them
-    images[:, :, :4] = 200
-    labels = torch.zeros(n, 3, ranges, dtype=torch.uint8)
-    labels[:, :, 0] = 1
-    mask = torch.ones(n, 3, ranges, dtype=torch.bool)
-    mask[:, 0, 0] = False  # an unknown cell must travel with its label
-    return images, labels, mask
-
-
-def test_flip_moves_left_obstacle_and_column_zero_to_the_right() -> None:
-    images, labels, mask = obstacle_on_the_left(1)
-    out_images, out_labels, out_mask = flip_horizontal(images, labels, mask, torch.tensor([True]))
-    assert out_images[:, :, -4:].min() == 200 and out_images[:, :, :-4].max() == 0
-    assert out_labels[0, :, -1].all() and not out_labels[0, :, :-1].any()
-    assert not out_mask[0, 0, -1] and out_mask[0, 0, 0]
-
-
-def test_random_flip_keeps_every_frame_consistent_with_its_labels() -> None:
-    images, labels, mask = obstacle_on_the_left(64)
-    flip = Augmentation(flip=True, color_gain=0.0, noise_std=0.0)
-    augmenter = Augmenter(flip, (8, 16, 3), 64, torch.Generator().manual_seed(0))
-    out_images, out_labels, out_mask = augmenter(images, labels, mask)
-    assert out_images.shape == (64, 3, 8, 16)  # float (N, 3, H, W) for the network
-    obstacle_right = out_images[:, :, :, -4:].mean(dim=(1, 2, 3)) > 100
-    assert 0 < obstacle_right.sum() < 64  # both cases occur
-    assert torch.equal(out_labels[:, 1, -1].bool(), obstacle_right)
-    assert torch.equal(out_labels[:, 1, 0].bool(), ~obstacle_right)
-    assert torch.equal(~out_mask[:, 0, -1], obstacle_right)
-
-
-def test_colour_and_noise_stay_in_pixel_range() -> None:
-    images, labels, mask = obstacle_on_the_left(8)
-    augmenter = Augmenter(Augmentation(flip=False, color_gain=0.5, noise_std=50.0), (8, 16, 3), 8,
-                          torch.Generator().manual_seed(0))
-    out, out_labels, _ = augmenter(images, labels, mask)
-    assert out.min() >= 0 and out.max() <= 255
-    assert not torch.equal(out, images.permute(0, 3, 1, 2).float())
-    assert torch.equal(out_labels, labels)
-
-
 def test_tiny_run_learns_and_is_deterministic(tmp_path: Path, dataset_path: Path) -> None:
     """Two runs of one seed give the same weights, even when the second runs the lr range test first."""
     run(tiny_cfg(tmp_path / "a", dataset_path))
@@ -129,6 +94,21 @@ def test_tiny_run_learns_and_is_deterministic(tmp_path: Path, dataset_path: Path
     assert json.loads((lr_reports / "metrics.json").read_text())["lr_range_suggested_lr"] > 0
     assert (lr_reports / "lr_range.png").exists()
     assert (lr_reports / "lr_range.csv").read_text().startswith("lr,loss,smoothed_loss")
+
+
+def test_resnet_trains_and_exports_with_batch_norm_in_eval(tmp_path: Path, dataset_path: Path) -> None:
+    """`model=resnet` through the whole stage: it learns, and the export equals the model file in eval."""
+    # one thread: at its many small operations two threads wait on each other on a loaded machine
+    run(tiny_cfg(tmp_path, dataset_path, model="resnet", threads=1))
+    model = load_model(tmp_path / "model" / MODEL_FILE)
+    assert model.model_config["name"] == "resnet"
+    dataset = read_dataset(dataset_path)
+    val = dataset.split_indices("val")
+    probs = load_export(tmp_path / "model" / EXPORT_FILE).predict(dataset.images[val])
+    assert mean_auc(probs, dataset.labels[val], dataset.mask[val]) > 0.8
+    with torch.inference_mode():
+        eager = torch.sigmoid(model.net(to_chw_float(torch.from_numpy(dataset.images[val])))).numpy()
+    np.testing.assert_allclose(probs, eager, atol=1e-5)
 
 
 def test_cosine_schedule_falls_from_lr_to_zero_over_all_steps() -> None:

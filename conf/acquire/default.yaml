@@ -11,6 +11,9 @@ mixed: {}                 # more known families for the training pool, e.g. {spa
 heldout:                  # a second family recorded alongside, the test split; its worlds take
   family: unknown         # the training world's settings, only the family (shapes, looks) changes
   bags: 60
+validation_family:        # a third, the `val` split only (never train or test): new obstacle kinds to
+  family: novel           # choose on; like heldout, the training world's settings with this family
+  bags: 40                # 0: none
 recording_distance: 3.0   # D, metres from P_s to P_g
 safe_d: 0.45              # metres kept between P_g and the obstacle
 margin: 0.3               # r in D_s = D_r + r
@@ -29,6 +32,7 @@ patrol:                   # waypoint loops (the `loop` group, other seeds than d
   driver:
     memory:
       clearance: 0.35     # m, drive's 0.55 less: loops pass obstacles closer, for near views at the side
+      skip_blocked_row: true  # the laser driver closes more loops with it (controller.memory says why)
   disturbance:            # DART: random yaw-rate offsets push the driver off its path; it recovers
     rate: 0.0             # rad/s, the largest offset (0: the driver alone)
     hold_s: 1.0           # s each offset is held

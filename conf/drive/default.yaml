@@ -1,11 +1,29 @@
 # Closed-loop avoidance (thesis 4.5) on waypoint loops, and the simulation prototype tests (4.4.3).
 # The loops' shape and limits are the `loop` group (conf/loop), the laser oracle's grid the `grid` group.
-families: [sparse, dense, unknown]
-seeds: 40                 # loops per family, each driven by camera, oracle and blind (20: one loop is 5 points)
+# Three disjoint loop sets, each from its own seed stream (sim/rollout/scenarios.py loop_seed): validation
+# loops, what models and controllers may be chosen on; test loops and small-obstacle loops, only reported.
+families: [sparse, dense, unknown]             # test loops: the known families and the held-out one
+validation_families: [sparse, dense, novel]    # validation loops: never the held-out (test) family
+arms: [camera, oracle, blind]  # the model; the laser grid (upper bound); no sensor (lower bound, must be 0)
+loops:                    # per family
+  validation: 40          # driven by camera and oracle
+  test: 100               # driven by camera and oracle: a 95 % Wilson half-width <= 0.045 near 0.95
+  small: 40               # the test families' loops of thin posts and low obstacles, camera and oracle
+  blind: 10               # the first test loops, driven blind
+loop_obstacles:           # shares of thin posts and low obstacles among the loops' obstacles (the worlds'
+                          # own shares, for training, are world.obstacles; the other sizes are the world's)
+  standard: {post: 0.0, low: 0.0}   # validation and test loops: standing obstacles, the thesis' kind
+  small: {post: 0.5, low: 0.5}      # small-obstacle loops: every obstacle a post or a low one
 workers: 0                # episode processes; 0 = one per core (results do not depend on it)
 mirror_average: false     # camera: each frame's prediction averaged with its mirror's (measured: no gain,
                           # docs/experiments.md "The training schedule")
 pair_every: 5             # camera steps between (prediction, laser grid) pairs for the unknown test
+failures:                 # the classes of failed episodes (reports/drive/failures.csv)
+  head_on_deg: 30.0       # a contact within this of the direction of travel is head on, else a side swipe
+  near_m: 1.0             # camera collisions: grid rows up to this distance are the near rows...
+  free_below: 0.5         # ...misjudged when the oracle had the obstacle there and the camera read < this
+  stuck_window_s: 20.0    # a timeout is stuck when over its last 20 s...
+  stuck_progress_m: 0.5   # ...the robot got less than this far
 prototype:
   empty_frames: 12        # views of an empty arena
   rise: 0.5               # probability at which a row counts as rising (distances test)
@@ -16,7 +34,7 @@ prototype:
   range_bearing_deg: 14.0                          # left/right posts: within the labels' reach
   pass_auc: 0.75          # unknown family: pooled-cell AUC vs the laser grid
 video:
-  family: dense           # the camera episode shown in drive.mp4 (its first seed)
+  family: dense           # the camera episode shown in drive.mp4 (its first test loop)
   fps: 10
   frames: 300             # at most, evenly subsampled
   height: 192             # px per panel (frames upscaled)

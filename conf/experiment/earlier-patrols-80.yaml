@@ -16,4 +16,5 @@ train:
   lr_schedule: constant
   epochs: 20
 drive:
-  seeds: 20
+  loops:
+    test: 20   # loops per family as in that run, which drove seeds 1000 * seed + k

@@ -15,5 +15,6 @@ train:
   lr_schedule: constant
   epochs: 20
 drive:
-  seeds: 40
+  loops:
+    test: 40   # loops per family as in that run, which drove seeds 1000 * seed + k
   mirror_average: true

@@ -13,5 +13,5 @@ tolerance:
 sync_tolerance_s: 0.06    # camera <-> scan/odometry nearest-in-time match
 image_width: 80
 image_height: 64
-val_fraction: 0.2
+val_fraction: 0.2         # of each trained family's worlds (real bags: recording sessions), drawn whole
 preview_frames: 12

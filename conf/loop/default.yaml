@@ -8,6 +8,7 @@ shape:                    # four waypoints, obstacles on the path
     sparse: [0, 1]
     dense: [3, 5]
     unknown: [1, 3]
+    novel: [1, 3]
 control_hz: 5.0           # control steps per simulated second (one camera frame each)
 timeout_s: 150.0          # simulated seconds for one lap
 max_collisions: 1         # an episode ends at its first collision: success means none

@@ -6,3 +6,4 @@ conv_channels: [8, 16, 32, 64]
 kernel_size: 3
 dense_units: [128]
 dropout: 0.2
+batch_norm: false         # conv-BN-ReLU blocks; the full-resolution norm makes a training step ~1.5x dearer on CPU

@@ -1,7 +1,9 @@
 # @package _global_
 # Thesis final batch (5.3, models 47-49/62): D = 4 m, 31 intermediary positions, 5 laser ranges,
 # about 13,840 images (180 bags of ~80 frames at 20 frames/m), safe_d 0.35 (batch 3: the smallest
-# value without collisions), mean squared error, lr 2e-4, batch 64, 15 epochs x 1000 steps.
+# value without collisions), mean squared error, lr 2e-4, batch 64, 15 epochs x 1000 steps, its LeNet.
+defaults:
+  - override /model: lenet
 acquire:
   recording_distance: 4.0
   safe_d: 0.35
@@ -16,3 +18,15 @@ train:
   batch_size: 64
   epochs: 15
   steps_per_epoch: 1000
+  select_on: val_loss     # the thesis judges its runs by the validation loss curve (4.3.4)
+  augment:                # the thesis names no augmentation: the recorded frames as they are
+    flip: false
+    color_gain: 0.0
+    channel_mix: 0.0
+    contrast: 0.0
+    brightness: 0.0
+    blur: 0.0
+    noise_std: 0.0
+    shift_x_px: 0.0
+    shift_y_px: 0.0
+    scale: 0.0

@@ -5,6 +5,8 @@ acquire:
   bags_per_world: 2
   heldout:
     bags: 2
+  validation_family:
+    bags: 2
   patrol:
     loops: 1
     families: [sparse]
@@ -12,4 +14,8 @@ train:
   epochs: 2
   steps_per_epoch: 5
 drive:
-  seeds: 1
+  loops:
+    validation: 1
+    test: 1
+    small: 1
+    blind: 1

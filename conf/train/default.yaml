@@ -7,12 +7,21 @@ steps_per_epoch: 300
 eval_batch_size: 512      # validation forward passes, no gradients
 device: auto              # auto (CUDA when present) | cpu | cuda
 threads: 2                # torch CPU threads
-select_on: val_loss       # val_loss | val_auc; the test split is never used
+select_on: val_auc        # val_auc (mean cell AUC on new worlds and the validation family) | val_loss; never test
 max_dataset_mib: 4096     # images are held in memory; a larger dataset is refused with this limit named
-augment:
+augment:                  # per frame, drawn anew each batch; 0 (false) turns a part off (pipeline/learning/augment.py)
   flip: true              # left-right, with the range axis of labels and mask reversed
   color_gain: 0.15        # per-channel gain drawn from 1 +- color_gain
+  channel_mix: 0.05       # each channel takes up to +- this share of each other: a small hue/white-balance shift
+  contrast: 0.2           # scale about the frame's mean grey, drawn from 1 +- contrast
+  brightness: 15.0        # offset drawn from +- brightness, 0..255 units
+  blur: 0.5               # blend toward a 3x3 binomial blur (defocus, motion), weight drawn from [0, blur]
   noise_std: 4.0          # Gaussian pixel noise, 0..255 units
+  # Geometric, labels unchanged: 2 columns are 1.5 deg, an eighth of a range (11.6 deg); 1 row is 0.75 deg
+  # of tilt, 13 cm on the floor 3 m ahead, under the grid's 0.2 m spacing (augment.py says more).
+  shift_x_px: 2.0         # horizontal translation drawn from +- shift_x_px pixels
+  shift_y_px: 1.0         # vertical translation drawn from +- shift_y_px pixels
+  scale: 0.05             # zoom about the centre drawn from 1 +- scale
 lr_range_test: false      # Smith 2018 range test before training -> reports/train/lr_range.{csv,png}
 lr_range:
   min_lr: 1.0e-6

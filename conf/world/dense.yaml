@@ -1,4 +1,8 @@
 # Thesis batches 2-3: many shapes, sizes and colours, walls, a brick-wall-like obstacle.
+defaults:
+  - obstacles: default   # the size distributions, shared by every family
+  - _self_
+
 family: dense
 arena_size: 14.0          # m, side of the square arena
 obstacle_count: [12, 18]  # inclusive range, drawn per world

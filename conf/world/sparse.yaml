@@ -1,4 +1,8 @@
 # Thesis batch 1: few obstacles.
+defaults:
+  - obstacles: default   # the size distributions, shared by every family
+  - _self_
+
 family: sparse
 arena_size: 14.0
 obstacle_count: [4, 6]

@@ -1,4 +1,8 @@
 # Shapes, colours and textures that never occur in `sparse` or `dense` (thesis 4.4.3).
+defaults:
+  - obstacles: default   # the size distributions, shared by every family
+  - _self_
+
 family: unknown
 arena_size: 14.0
 obstacle_count: [10, 14]

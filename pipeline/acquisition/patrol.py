@@ -3,7 +3,8 @@ families, driven by a pinned controller on the laser oracle, each loop one bag (
 
 They add the views a drive meets and the straight runs never show: obstacles passed at an angle,
 free floor towards far walls, obstacles that come into view mid-turn. Extract labels them like any
-bag; their seeds never meet the drive stage's (seed * 1000 + k), so no test loop is trained on.
+bag; their seeds are the patrol stream of `loop_seed`, apart from the drive stage's validation and test
+loops, so no loop a model is chosen or scored on is trained on.
 """
 
 from __future__ import annotations
@@ -22,9 +23,9 @@ from pipeline.runtime.config import container, params_hash
 from pipeline.runtime.errors import ConfigError, SimulationError
 from sim.grid import LabelGrid
 from sim.params import FAMILIES, RobotParams, WorldSpec
+from sim.rollout.scenarios import PATROL_LOOPS, loop_seed
 
 HELDOUT_REASON = "the held-out family is the test split; a patrol there would train on it"
-PATROL_STREAM = 1  # seed sequence tag: patrol seeds are a stream apart from the worlds' seeds
 
 
 @dataclass(frozen=True)
@@ -49,11 +50,6 @@ class PatrolJob:
     @property
     def bag_names(self) -> list[str]:
         return [self.bag_name(0)]
-
-
-def patrol_seed(seed: int, family: str, index: int) -> int:
-    sequence = np.random.SeedSequence([seed, FAMILIES.index(family), index, PATROL_STREAM])
-    return int(sequence.generate_state(1)[0])
 
 
 def patrol_settings(cfg: DictConfig) -> dict[str, Any]:
@@ -87,8 +83,8 @@ def plan_patrols(cfg: DictConfig) -> list[PatrolJob]:
         shaping = {"seed": int(cfg.seed), "world": family_world, "robot": robot, "grid": grid,
                    "patrol": {k: v for k, v in patrol.items() if k not in ("loops", "families")}}
         digest = params_hash(OmegaConf.create(shaping), list(shaping))[:8]
-        jobs += [PatrolJob(family, index, patrol_seed(int(cfg.seed), family, index), family_world, robot,
-                           patrol, grid, dict(robot["topics"]), dict(robot["frames"]), digest)
+        jobs += [PatrolJob(family, index, loop_seed(int(cfg.seed), family, index, PATROL_LOOPS), family_world,
+                           robot, patrol, grid, dict(robot["topics"]), dict(robot["frames"]), digest)
                  for index in range(loops)]
     return jobs
 

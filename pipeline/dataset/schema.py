@@ -14,7 +14,10 @@ Attributes: `schema_version`, `distances` (P,) m, `range_edges` (R+1,) rad in co
 (column 0 is the leftmost range, so edges decrease: angles are counter-clockwise positive),
 `threshold` m, `tolerances` (forward m, lateral m, heading rad), `params_hash`, and per bag
 `bag_names`, `bag_hashes` (sha256 of the recorded messages, `bags.names.content_hash`), `bag_families`,
-`bag_splits` (values of `SPLITS`).
+`bag_splits` (values of `SPLITS`) and `bag_groups` (the world or recording session a bag belongs to,
+`extraction.splits.bag_group`; all bags of a group share one split).
+
+Version 2 added `bag_groups`: a version 1 file was split by bag, so worlds could straddle train and val.
 """
 
 from __future__ import annotations
@@ -29,13 +32,12 @@ import numpy as np
 from pipeline.runtime.errors import SchemaError
 from sim.grid import GridShape
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 SPLITS = ("train", "val", "test")
 FRAME_FIELDS = ("images", "labels", "mask", "bag_index", "stamp", "pose")
-REQUIRED_ATTRS = (
-    "schema_version", "distances", "range_edges", "threshold", "tolerances", "params_hash",
-    "bag_names", "bag_hashes", "bag_families", "bag_splits",
-)
+BAG_FIELDS = ("bag_names", "bag_hashes", "bag_families", "bag_splits", "bag_groups")  # one entry per bag
+REQUIRED_ATTRS = ("schema_version", "distances", "range_edges", "threshold", "tolerances", "params_hash",
+                  *BAG_FIELDS)
 
 
 @dataclass
@@ -51,6 +53,7 @@ class DatasetMeta(GridShape):
     bag_hashes: list[str]
     bag_families: list[str]
     bag_splits: list[str]
+    bag_groups: list[str]
     extra: dict[str, str] = field(default_factory=dict)
 
 
@@ -76,6 +79,10 @@ class Dataset:
             raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
         bag_is_in = np.array([s == split for s in self.meta.bag_splits], dtype=bool)
         return np.flatnonzero(bag_is_in[self.bag_index]) if len(bag_is_in) else np.zeros(0, int)
+
+    def frame_groups(self, indices: np.ndarray) -> np.ndarray:
+        """The group (world, recording session) of each frame in `indices`, as the group's name."""
+        return np.asarray(self.meta.bag_groups, dtype=object)[self.bag_index[indices]]
 
 
 def open_dataset_file(path: Path) -> h5py.File:
@@ -114,8 +121,7 @@ def read_dataset(path: Path) -> Dataset:
             threshold=float(f.attrs["threshold"]),
             tolerances=cast("tuple[float, float, float]", tuple(float(t) for t in f.attrs["tolerances"])),
             params_hash=str(f.attrs["params_hash"]),
-            **{key: [_text(v) for v in f.attrs[key]] for key in
-               ("bag_names", "bag_hashes", "bag_families", "bag_splits")},
+            **{key: [_text(v) for v in f.attrs[key]] for key in BAG_FIELDS},
             extra={k[len("extra_"):]: _text(v) for k, v in f.attrs.items() if k.startswith("extra_")},
         )
     validate_arrays(path, meta=meta, **arrays)
@@ -177,11 +183,17 @@ def validate_arrays(
 
 
 def validate_meta(path: Path, meta: DatasetMeta) -> None:
-    """Raise SchemaError unless every per-bag list has one entry per bag and the splits are `SPLITS`."""
+    """Raise SchemaError unless every per-bag list has one entry per bag, the splits are `SPLITS` and
+    no group (world, recording session) has bags in two splits."""
     n_bags = len(meta.bag_names)
-    for key in ("bag_hashes", "bag_families", "bag_splits"):
+    for key in BAG_FIELDS[1:]:
         if len(getattr(meta, key)) != n_bags:
             raise SchemaError(path, f"{len(getattr(meta, key))} entries for {n_bags} bags", field=key)
     unknown_splits = set(meta.bag_splits) - set(SPLITS)
     if unknown_splits:
         raise SchemaError(path, f"unknown splits {sorted(unknown_splits)}", field="bag_splits")
+    split_of: dict[str, str] = {}
+    for name, group, split in zip(meta.bag_names, meta.bag_groups, meta.bag_splits, strict=True):
+        if split_of.setdefault(group, split) != split:
+            raise SchemaError(path, f"group {group!r} is in both {split_of[group]} and {split} "
+                              f"(bag {name!r}): a world must lie in one split", field="bag_groups")

@@ -11,7 +11,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from pipeline.dataset.schema import SCHEMA_VERSION, DatasetMeta, validate_arrays, validate_meta
+from pipeline.dataset.schema import BAG_FIELDS, SCHEMA_VERSION, DatasetMeta, validate_arrays, validate_meta
 from pipeline.runtime.atomic import publish, remove_stale_temps, temp_path
 from pipeline.runtime.errors import SchemaError
 
@@ -169,7 +169,7 @@ class DatasetWriter:
             f.attrs["threshold"] = float(meta.threshold)
             f.attrs["tolerances"] = np.asarray(meta.tolerances, dtype=np.float64)
             f.attrs["params_hash"] = meta.params_hash
-            for key in ("bag_names", "bag_hashes", "bag_families", "bag_splits"):
+            for key in BAG_FIELDS:
                 f.attrs[key] = np.array(getattr(meta, key), dtype=h5py.string_dtype())
             for key, value in meta.extra.items():
                 f.attrs[f"extra_{key}"] = value

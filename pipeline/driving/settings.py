@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from omegaconf import DictConfig
 
+from pipeline.driving.failures import FailureSettings
 from pipeline.runtime.config import build_settings
 
 
@@ -35,14 +36,44 @@ class VideoSettings:
 
 
 @dataclass(frozen=True)
+class LoopCounts:
+    """`drive.loops`: loops per family of each set; blind drives the first `blind` test loops."""
+
+    validation: int
+    test: int
+    small: int
+    blind: int
+
+
+@dataclass(frozen=True)
+class ObstacleShares:
+    """The shares of thin posts and low obstacles among a loop set's obstacles (`drive.loop_obstacles`)."""
+
+    post: float
+    low: float
+
+
+@dataclass(frozen=True)
+class LoopObstacles:
+    """`drive.loop_obstacles`: validation and test loops (`standard`), the small-obstacle loops (`small`)."""
+
+    standard: ObstacleShares
+    small: ObstacleShares
+
+
+@dataclass(frozen=True)
 class DriveSettings:
     """The `drive` group."""
 
-    families: tuple[str, ...]
-    seeds: int
+    families: tuple[str, ...]  # test loops
+    validation_families: tuple[str, ...]  # validation loops
+    arms: tuple[str, ...]
+    loops: LoopCounts
+    loop_obstacles: LoopObstacles
     workers: int
     mirror_average: bool
     pair_every: int
+    failures: FailureSettings
     prototype: PrototypeSettings
     video: VideoSettings
 

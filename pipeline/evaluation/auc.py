@@ -1,5 +1,6 @@
-"""ROC AUC per (distance, range) cell over known labels, and frame-bootstrap intervals of its means
-(thesis 4.4.1). A cell with one class or no known label has no AUC: NaN, never 0.5."""
+"""ROC AUC per (distance, range) cell over known labels, and bootstrap intervals of its means over
+frames or over groups of frames (worlds) (thesis 4.4.1). A cell with one class or no known label has
+no AUC: NaN, never 0.5."""
 
 from __future__ import annotations
 
@@ -55,13 +56,31 @@ def weighted_auc(scores: np.ndarray, positive: np.ndarray, weights: np.ndarray) 
     return np.divide(wins, pairs, out=np.full(len(w), np.nan), where=pairs > 0)
 
 
+def resample_counts(n: int, reps: int, rng: np.random.Generator, clusters: np.ndarray | None = None
+                    ) -> np.ndarray | None:
+    """(reps, n) times each frame is drawn in `reps` bootstrap resamples. With `clusters` (n,) (a group
+    id per frame) whole groups are drawn with replacement and a frame counts as often as its group:
+    frames of one world are alike, so the world is the unit of independent evidence. None when fewer
+    than two groups exist: their spread cannot be estimated."""
+    if clusters is None:
+        return rng.multinomial(n, np.full(n, 1.0 / n), size=reps)
+    _, frame_cluster = np.unique(clusters, return_inverse=True)
+    k = int(frame_cluster.max()) + 1 if n else 0
+    if k < 2:
+        return None
+    return rng.multinomial(k, np.full(k, 1.0 / k), size=reps)[:, frame_cluster]
+
+
 def bootstrap_auc(scores: np.ndarray, labels: np.ndarray, mask: np.ndarray, reps: int,
-                  rng: np.random.Generator) -> np.ndarray:
-    """Per-cell AUC (reps, P, R) of `reps` resamples of the frames (with replacement), the same
-    resample for every cell so that means over cells stay paired."""
+                  rng: np.random.Generator, clusters: np.ndarray | None = None) -> np.ndarray:
+    """Per-cell AUC (reps, P, R) of `reps` resamples of the frames (with replacement), or of their
+    groups when `clusters` gives each frame's group (`resample_counts`; all NaN with fewer than two
+    groups); the same resample for every cell so that means over cells stay paired."""
     n, positions, ranges = scores.shape
-    counts = rng.multinomial(n, np.full(n, 1.0 / n), size=reps)
     out = np.full((reps, positions, ranges), np.nan)
+    counts = resample_counts(n, reps, rng, clusters)
+    if counts is None:
+        return out
     for p in range(positions):
         for r in range(ranges):
             known = mask[:, p, r]

@@ -1,2 +1,2 @@
 """Library code of the extract stage: labelling one bag, choosing the bags, the bag ledger, splits by
-bag, running label statistics and the preview picks; `pipeline/extract.py` is the stage that uses them."""
+world, running label statistics and the preview picks; `pipeline/extract.py` is the stage that uses them."""

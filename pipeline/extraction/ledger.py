@@ -17,6 +17,7 @@ class BagLedger:
     names: list[str] = field(default_factory=list)
     hashes: list[str] = field(default_factory=list)
     families: list[str] = field(default_factory=list)
+    groups: list[str] = field(default_factory=list)  # the world or recording session (extraction.splits)
     skipped: dict[str, str] = field(default_factory=dict)
     duplicates: dict[str, str] = field(default_factory=dict)  # bag -> the bag it duplicates
     by_hash: dict[str, str] = field(default_factory=dict)
@@ -33,8 +34,9 @@ class BagLedger:
         return {"not_in_manifest": len(self.not_in_manifest), "not_in_manifest_names": self.not_in_manifest,
                 "small_images": self.small_images}
 
-    def use(self, name: str, digest: str, family: str) -> None:
+    def use(self, name: str, digest: str, family: str, group: str) -> None:
         self.names.append(name)
         self.hashes.append(digest)
         self.families.append(family)
+        self.groups.append(group)
         self.by_hash[digest] = name

@@ -1,24 +1,60 @@
-"""Batched training-time augmentation: a left-right flip that mirrors the range axis of the labels,
-per-channel colour gain and pixel noise, vectorized over the batch and fused with the uint8 -> float
-conversion so it costs a few memory passes per batch, not a Python loop per sample."""
+"""Batched training-time augmentation, vectorized over the batch (no Python loop per sample):
+
+- a left-right flip that mirrors the range axis of the labels;
+- photometric: per-channel gain and a small channel mix (white balance, hue), contrast about the frame's
+  mean grey, brightness, a blend toward a 3x3 blur, pixel noise;
+- geometric: a random translation of a few pixels and a small zoom, labels unchanged.
+
+Why the labels may stay when the image moves (tiago's camera, 80x64, 58 x 48 degrees, 1 m up, pitched 35
+degrees): a column is 0.73 degrees and each of the 5 ranges spans 11.6 degrees (16 columns), so a 2-column
+shift moves a point by 1.5 degrees, an eighth of a range: only an obstacle within that of a range boundary
+could change range, by as much as the camera's own mounting tolerance moves it. A row is 0.75 degrees of
+tilt: on the floor 1 m ahead that is 3 cm, 3 m ahead 13 cm, under the grid's 0.2 m between distances
+(16 over 3 m), and a tilt the robot's rocking when it brakes produces as well. A 5 % zoom moves the frame's
+edges by the same 1.5 degrees and its centre not at all. Larger moves would stop being label-preserving,
+so the defaults stay at this scale (vertical smaller than horizontal: the far rows are the sensitive ones).
+
+The colour steps compose into one affine map per frame, one batched product (einsum) after the uint8 ->
+float conversion; each part is a few memory passes over the batch. The default chain costs about 10 ms of
+CPU per batch of 64 frames at 80x64 (flip, gain and noise alone: 4 ms), against 50 ms for a LeNet step
+on one thread (bench/train's loop/compute ratio shows it).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 NOISE_BANK_BATCHES = 4  # the noise bank holds this many batches of N(0, 1) pixels
+MEAN_STRIDE = 4         # the contrast pivot (a frame's mean grey) from every 4th row and column
+BINOMIAL_3X3 = torch.tensor([[1.0, 2.0, 1.0], [2.0, 4.0, 2.0], [1.0, 2.0, 1.0]]) / 16.0
 
 
 @dataclass(frozen=True)
 class Augmentation:
-    """Switches of `cfg.train.augment`; a zero gain or noise turns that part off."""
+    """Switches of `cfg.train.augment` (documented in conf/train/default.yaml); a zero turns a part off."""
 
     flip: bool
-    color_gain: float
-    noise_std: float
+    color_gain: float   # per-channel gain drawn from 1 +- color_gain
+    channel_mix: float  # each channel takes up to +- channel_mix of each other channel
+    contrast: float     # scale about the frame's mean grey, 1 +- contrast
+    brightness: float   # offset +- brightness, 0..255 units
+    blur: float         # blend toward the 3x3 binomial blur, weight drawn from [0, blur]
+    noise_std: float    # Gaussian pixel noise, 0..255 units
+    shift_x_px: float   # horizontal translation drawn from +- shift_x_px pixels
+    shift_y_px: float   # vertical translation drawn from +- shift_y_px pixels
+    scale: float        # zoom about the centre drawn from 1 +- scale
+
+    @property
+    def colour(self) -> bool:
+        return self.color_gain > 0 or self.channel_mix > 0 or self.contrast > 0 or self.brightness > 0
+
+    @property
+    def geometric(self) -> bool:
+        return self.shift_x_px > 0 or self.shift_y_px > 0 or self.scale > 0
 
 
 def flip_horizontal(images: Tensor, labels: Tensor, mask: Tensor,
@@ -31,9 +67,39 @@ def flip_horizontal(images: Tensor, labels: Tensor, mask: Tensor,
             torch.where(pick_cells, mask.flip(-1), mask))
 
 
+def translate_and_zoom(images: Tensor, shift_px: Tensor, zoom: Tensor) -> Tensor:
+    """Float frames (N, 3, H, W) resampled (bilinear, edges repeated) so that the content moves by
+    `shift_px` (N, 2) pixels (x right, y down) and is magnified `zoom` (N,) times about the centre."""
+    n, _, height, width = images.shape
+    device = images.device
+
+    def source(size: int, shift: Tensor) -> Tensor:
+        """(N, size) input coordinates in grid_sample's [-1, 1] units (2 / size per pixel) of each output
+        pixel centre: no rotation, so each axis maps on its own and the grid is their broadcast."""
+        centres = (2.0 * torch.arange(size, device=device) + 1.0) / size - 1.0
+        return centres / zoom.view(-1, 1) - 2.0 * shift.view(-1, 1) / size
+
+    xs, ys = source(width, shift_px[:, 0]), source(height, shift_px[:, 1])
+    grid = torch.stack(torch.broadcast_tensors(xs.view(n, 1, width), ys.view(n, height, 1)), dim=-1)
+    return F.grid_sample(images, grid, mode="bilinear", padding_mode="border", align_corners=False)
+
+
+def binomial_blur(images: Tensor) -> Tensor:
+    """Float frames (N, 3, H, W) through a 3x3 binomial (Gaussian-like, sigma ~0.85 px) filter. Zero
+    padding leaves 3/4 of the weight on a border row or column (the kernel is separable: (1 2 1) / 4 per
+    axis), so those are scaled back by 4/3 (corners twice): the border does not darken."""
+    kernel = BINOMIAL_3X3.to(images.device).expand(3, 1, 3, 3)
+    out = F.conv2d(images, kernel, padding=1, groups=3)
+    for axis in (2, 3):
+        out.narrow(axis, 0, 1).mul_(4.0 / 3.0)
+        out.narrow(axis, out.shape[axis] - 1, 1).mul_(4.0 / 3.0)
+    return out
+
+
 class Augmenter:
     """uint8 batches (N, H, W, 3) -> augmented float (N, 3, H, W) in 0..255 units, channels-last memory.
 
+    Every random draw comes from `generator` in a fixed order, so a seed gives the same batches.
     Noise comes from a bank of Gaussian pixels drawn once: each batch adds a randomly offset contiguous
     slice of it, because drawing a million normals per batch costs as much as a third of the step.
     """
@@ -48,20 +114,50 @@ class Augmenter:
             self.noise_bank = torch.randn(size, device=generator.device, generator=generator)
 
     def __call__(self, images: Tensor, labels: Tensor, mask: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        n, device = images.shape[0], images.device
-        if self.aug.flip:
-            which = torch.rand(n, device=device, generator=self.generator) < 0.5
+        aug, n = self.aug, images.shape[0]
+        if aug.flip:
+            which = self._uniform(n) < 0.5
             images, labels, mask = flip_horizontal(images, labels, mask, which)
-        if self.aug.color_gain > 0:
-            spread = 2.0 * torch.rand(n, 1, 1, 3, device=device, generator=self.generator) - 1.0
-            out = images * (1.0 + self.aug.color_gain * spread)  # uint8 * float: converts in the same pass
-        else:
-            out = images.float()
-        if self.aug.noise_std > 0:
-            out = out.add_(self._noise(n).view_as(out), alpha=self.aug.noise_std)
-        if self.aug.color_gain > 0 or self.aug.noise_std > 0:
+        out = self._colour(images) if aug.colour else images.float()
+        out = out.permute(0, 3, 1, 2)  # NCHW view of channels-last memory, what the network takes
+        if aug.geometric:
+            shift = torch.tensor([aug.shift_x_px, aug.shift_y_px], device=out.device) * self._spread(n, 2)
+            zoom = 1.0 + aug.scale * self._spread(n)
+            out = translate_and_zoom(out, shift, zoom).contiguous(memory_format=torch.channels_last)
+        if aug.blur > 0:
+            weight = aug.blur * self._uniform(n).view(-1, 1, 1, 1)
+            out = torch.lerp(out, binomial_blur(out), weight)
+        if aug.noise_std > 0:
+            noise = self._noise(n).view(n, *out.shape[2:], 3).permute(0, 3, 1, 2)
+            out = out.add_(noise, alpha=aug.noise_std)
+        if aug.colour or aug.noise_std > 0:
             out = out.clamp_(0.0, 255.0)
-        return out.permute(0, 3, 1, 2), labels, mask
+        return out, labels, mask
+
+    def _colour(self, images: Tensor) -> Tensor:
+        """Gain, channel mix, contrast and brightness as one affine map per frame: out = A x + b with
+        A = contrast * (diag(gain) + mix) and b = (1 - contrast) * mean grey + brightness."""
+        aug, n, device = self.aug, images.shape[0], images.device
+        colour = torch.diag_embed(1.0 + aug.color_gain * self._spread(n, 3))
+        if aug.channel_mix > 0:
+            off_diagonal = 1.0 - torch.eye(3, device=device)
+            colour = colour + aug.channel_mix * self._spread(n, 3, 3) * off_diagonal
+        contrast = (1.0 + aug.contrast * self._spread(n)).view(-1, 1, 1)
+        offset = aug.brightness * self._spread(n).view(-1, 1, 1)
+        if aug.contrast > 0:
+            grey = images[:, ::MEAN_STRIDE, ::MEAN_STRIDE].float().mean(dim=(1, 2, 3)).view(-1, 1, 1)
+            offset = offset + (1.0 - contrast) * grey
+        # out[n, h, w, d] = sum_c A[n, d, c] x[n, h, w, c] + b[n]: einsum is a batched product here,
+        # several times faster than baddbmm with the broadcast offset (bench/train measures the loop)
+        out = torch.einsum("nhwc,ndc->nhwd", images.float(), contrast * colour)
+        return out.add_(offset.view(-1, 1, 1, 1))
+
+    def _uniform(self, *shape: int) -> Tensor:
+        return torch.rand(*shape, device=self.generator.device, generator=self.generator)
+
+    def _spread(self, *shape: int) -> Tensor:
+        """Uniform draws in [-1, 1)."""
+        return 2.0 * self._uniform(*shape) - 1.0
 
     def _noise(self, n: int) -> Tensor:
         length = n * self.frame_size

@@ -20,6 +20,7 @@ from pipeline.reporting.inputs import flatten, lookup
 from pipeline.runtime.errors import PipelineError
 
 _PARAMS_FILE = "params.yaml"
+_TEST_SUCCESS = "test_camera_success_rate_"  # + family: the camera's share of test loops closed
 
 
 @dataclass(frozen=True)
@@ -106,13 +107,13 @@ def comparison_table(experiments: list[Experiment]) -> Table:
     ranked = sorted(experiments, key=lambda e: (e.mean_auc_val is None, -(e.mean_auc_val or 0.0)))
     parameters = differing_parameters(experiments)
     families = sorted({
-        key.removeprefix("camera_success_rate_")
+        key.removeprefix(_TEST_SUCCESS)
         for experiment in experiments for key in experiment.metrics.get("drive", {})
-        if key.startswith("camera_success_rate_")
+        if key.startswith(_TEST_SUCCESS) and not key.endswith("_ci95")
     })
     header = [
-        "experiment", *parameters, "frames kept", "mean AUC val", "mean AUC unknown",
-        *(f"success {family}" for family in families),
+        "experiment", *parameters, "frames kept", "mean AUC val", "mean AUC unknown", "val success",
+        *(f"test success {family}" for family in families),
     ]
     rows = []
     for index, experiment in enumerate(ranked):
@@ -123,7 +124,8 @@ def comparison_table(experiments: list[Experiment]) -> Table:
             fmt(experiment.metric("extract", "frames.kept")),
             fmt(experiment.metric("evaluate", "mean_auc_val")),
             fmt(experiment.metric("evaluate", "test_unknown_auc_mean")),
-            *(fmt(experiment.metric("drive", f"camera_success_rate_{family}")) for family in families),
+            fmt(experiment.metric("drive", "val_camera_success_rate")),
+            *(fmt(experiment.metric("drive", f"{_TEST_SUCCESS}{family}")) for family in families),
         ])
     return Table(header, rows, "Experiments, best validation mean AUC first")
 
@@ -138,7 +140,8 @@ def comparison_document(exp_show: list[dict[str, Any]], cfg: DictConfig) -> Docu
         Paragraph(
             f"{len(experiments)} run{'' if len(experiments) == 1 else 's'}. Only the parameters that differ "
             "between them are shown; frames kept is the dataset size after extraction, the success rates "
-            "are those of the camera controller."
+            "are those of the camera controller: on the validation loops of all their families (what "
+            "to choose by, beside the validation AUC), and per family on the test loops."
         ),
         comparison_table(experiments),
     ]

@@ -11,6 +11,7 @@ from typing import Any
 
 from omegaconf import DictConfig
 
+from pipeline.evaluation.intervals import wilson_interval
 from pipeline.reporting.document import Block, Bullets, Figure, FileLink, Note, Paragraph, Section, Table, fmt
 from pipeline.reporting.inputs import STAGES, RunOutputs, flatten, lookup
 from pipeline.reporting.monitoring import Monitoring, stage_wall_times
@@ -24,7 +25,12 @@ PARAMETER_GROUPS = (
 _INLINE_LIST_LENGTH = 6  # longer lists get their own table or are only counted
 # The evaluation's split blocks and the headline mean AUC key of each (its interval: the key + `_ci95`).
 _EVALUATION_SPLITS = {"val": "mean_auc_val", "test_unknown": "test_unknown_auc_mean"}
-_DRIVE_KEY = re.compile(r"^(camera|oracle|blind)_(success_rate|collisions)_(.+)$")
+# The drive metrics of one loop set and arm (`test_camera_success_rate_dense`); table.csv has them all.
+_DRIVE_KEY = re.compile(r"^(val|test|small)_(camera|oracle|blind)_")
+_DRIVE_SETS = {"test": ("test loops", ("camera", "oracle", "blind")),  # blind drives test loops only
+               "small": ("small-obstacle loops (thin posts, low obstacles)", ("camera", "oracle")),
+               "val": ("validation loops", ("camera", "oracle"))}
+_FAILURE_CLASSES = ("head_on", "side_swipe", "misjudged", "timeout")
 
 
 def identity_section(identity: Sequence[tuple[str, str]]) -> Section:
@@ -95,9 +101,12 @@ def prototype_section(outputs: RunOutputs) -> Section:
 
 
 def controller_section(outputs: RunOutputs) -> Section:
+    """Closed-loop success per family with its Wilson interval, on the test loops (camera, oracle, blind)
+    and the validation loops (camera, oracle); the runs and their failure classes per loop set."""
     return Section("Controller", [
-        *_part(lambda: _drive_tables(outputs.metrics("drive"))),
-        *_part(lambda: [_csv_table(outputs.csv_rows("drive", "table.csv"), "Runs per controller")]),
+        *_part(lambda: _drive_success_tables(outputs.metrics("drive"))),
+        *_part(lambda: _drive_run_tables(outputs.csv_rows("drive", "table.csv"))),
+        *_part(lambda: [_drive_other_metrics(outputs.metrics("drive"))]),
         _file_link(outputs, "drive", "drive.mp4", "Video of the camera controller driving"),
         _file_link(outputs, "drive", "bag_predictions.mp4", "Video of the predictions along a bag"),
     ])
@@ -202,15 +211,27 @@ def _csv_cell(text: str | None) -> str:
 
 
 def _auc_summary(metrics: dict[str, Any]) -> Table:
-    rows = [
-        [
-            split, _with_interval(metrics.get(mean_key), metrics.get(f"{mean_key}_ci95")),
-            fmt(lookup(metrics, f"{split}.frames")), fmt(lookup(metrics, f"{split}.nan_cells")),
-        ]
-        for split, mean_key in _EVALUATION_SPLITS.items() if split in _split_blocks(metrics)
-    ]
-    header = ["split", "mean AUC [95% interval]", "frames", "NaN cells"]
-    return Table(header, rows, "Area under the ROC curve")
+    """Each split's mean AUC, then each family within it: val holds new worlds of the training families
+    and the validation family, test the held-out family; the worst distance row says where it fails."""
+    rows = []
+    for split, mean_key in _EVALUATION_SPLITS.items():
+        if split not in _split_blocks(metrics):
+            continue
+        block = metrics[split]
+        worst = _with_interval(metrics.get(f"{split}_min_row_auc"), block.get("min_row_auc_ci95"))
+        where = block.get("min_row_distance_m")
+        rows.append([split, "all", _with_interval(metrics.get(mean_key), metrics.get(f"{mean_key}_ci95")),
+                     fmt(block.get("groups")), fmt(block.get("frames")),
+                     f"{worst} at {fmt(where)} m" if where is not None else worst,
+                     fmt(block.get("nan_cells"))])
+        families = block.get("per_family") or {}
+        if len(families) > 1:
+            rows += [[split, family, _with_interval(f.get("auc_mean"), f.get("auc_mean_ci95")),
+                      fmt(f.get("groups")), fmt(f.get("frames")), "", ""]
+                     for family, f in sorted(families.items())]
+    header = ["split", "family", "mean AUC [95% interval]", "worlds", "frames", "worst distance row",
+              "NaN cells"]
+    return Table(header, rows, "Area under the ROC curve (intervals resample whole worlds)")
 
 
 def _auc_per(metrics: dict[str, Any], axis: str) -> Table:
@@ -288,21 +309,53 @@ def _records_table(records: list[dict[str, Any]], caption: str) -> Table:
     return Table(header, [[fmt(row.get(key)) for key in header] for row in rows], caption)
 
 
-def _drive_tables(metrics: dict[str, Any]) -> list[Block]:
-    """Success rate and collisions per world family and controller, then the other drive metrics."""
-    by_family: dict[str, dict[str, Any]] = {}
-    others = {}
+def _drive_success_tables(metrics: dict[str, Any]) -> list[Block]:
+    """Per loop set: one row per family (and all), one column per arm, each success rate [95% interval]."""
+    rates: dict[tuple[str, str, str], str] = {}
     for key, value in metrics.items():
-        match = _DRIVE_KEY.match(key)
-        if match:
-            controller, measure, family = match.groups()
-            by_family.setdefault(family, {})[f"{controller} {measure.replace('_', ' ')}"] = value
-        elif key != "stage":
-            others[key] = value
-    columns = [f"{c} {m}" for m in ("success rate", "collisions") for c in ("camera", "oracle", "blind")]
-    success = Table(
-        ["family", *columns],
-        [[family, *(fmt(values.get(column)) for column in columns)] for family, values in by_family.items()],
-        "Controllers per world family",
+        match = re.match(r"^(val|test)_(camera|oracle|blind)_success_rate(_[a-z0-9]+)?$", key)
+        if match and match.group(3) != "_ci95":
+            loops, arm, family = match.group(1), match.group(2), (match.group(3) or "_all")[1:]
+            rates[(loops, arm, family)] = _with_interval(value, metrics.get(f"{key}_ci95"))
+    if not rates:
+        raise KeyError("no `<set>_<arm>_success_rate_<family>` metric in the drive metrics")
+    tables: list[Block] = []
+    for loops, (name, arms) in _DRIVE_SETS.items():
+        families = [f for f in dict.fromkeys(f for (s, _, f) in rates if s == loops) if f != "all"]
+        if not families:
+            tables.append(Note(f"No {name} were driven."))
+            continue
+        rows = [[family, *(rates.get((loops, arm, family), "n/a") for arm in arms)]
+                for family in [*families, "all"]]
+        caption = f"Loops closed without a collision, {name} [95% interval]"
+        tables.append(Table(["family", *arms], rows, caption))
+    return tables
+
+
+def _drive_run_tables(rows: list[dict[str, str]]) -> list[Block]:
+    """table.csv in two tables: the runs' figures, then how many failed in which way (failures.csv)."""
+    figures = ["collisions", "waypoints_reached", "time_s", "path_over_shortest", "min_clearance_m"]
+    runs = Table(
+        ["set", "arm", "family", "closed / episodes [95% interval]", *figures],
+        [[row["set"], row["arm"], row["family"], _closed_loops(int(row["successes"]), int(row["episodes"])),
+          *(_csv_cell(row[column]) for column in figures)] for row in rows],
+        "Runs per loop set, controller and family (time and path: closed loops only)",
     )
-    return [success, _metrics_table(others)]
+    failures = Table(
+        ["set", "arm", "family", "failed", *_FAILURE_CLASSES, "stuck"],
+        [[row["set"], row["arm"], row["family"], str(int(row["episodes"]) - int(row["successes"])),
+          *(row[kind] for kind in (*_FAILURE_CLASSES, "stuck"))] for row in rows],
+        "Failed episodes by class (reports/drive/failures.csv lists each; misjudged: the laser saw the "
+        "obstacle the camera called free; stuck: timeouts without progress)",
+    )
+    return [runs, failures]
+
+
+def _closed_loops(successes: int, episodes: int) -> str:
+    low, high = wilson_interval(successes, episodes)
+    return f"{successes} / {episodes} [{fmt(low)}, {fmt(high)}]"
+
+
+def _drive_other_metrics(metrics: dict[str, Any]) -> Table:
+    """The drive metrics that are no loop set's figure: control step latency, episodes, prototype tests."""
+    return _metrics_table({key: value for key, value in metrics.items() if not _DRIVE_KEY.match(key)})

@@ -68,8 +68,15 @@ RANGES: dict[str, Range] = {
     "model.dropout": FRACTION_BELOW_ONE,
     "acquire.bags_per_world": AT_LEAST_ONE,
     "acquire.empty_every": COUNT,         # 0: no empty runs
-    "drive.seeds": AT_LEAST_ONE,
+    "drive.loops.*": COUNT,               # loops per family; 0: none of that set
+    "drive.loop_obstacles.*.*": PROBABILITY,  # shares of posts and low obstacles (their sum checked by plan)
+    "drive.failures.head_on_deg": Range(0, 180),
+    "drive.failures.near_m": POSITIVE,
+    "drive.failures.free_below": PROBABILITY,
+    "drive.failures.stuck_progress_m": NON_NEGATIVE,
     "drive.pair_every": AT_LEAST_ONE,
+    "world.obstacles.prism_sides[]": Range(3),
+    "world.obstacles.*[]": POSITIVE,     # metres: radii, sides, heights ([lo, hi]; WorldSpec checks lo <= hi)
     "*fov_deg": Range(0, 360, low_open=True),
     "*span_deg": Range(0, 360, low_open=True),
     "*turn_step_deg": POSITIVE,
@@ -98,6 +105,14 @@ RANGES: dict[str, Range] = {
     "model.conv_channels[]": AT_LEAST_ONE,
     "model.dense_units[]": AT_LEAST_ONE,
     "model.kernel_size": AT_LEAST_ONE,
+    "model.stem_channels": AT_LEAST_ONE,
+    "model.stage_channels[]": AT_LEAST_ONE,
+    "model.blocks_per_stage": AT_LEAST_ONE,
+    "model.head_grid[]": AT_LEAST_ONE,
+    "train.augment.contrast": FRACTION_BELOW_ONE,
+    "train.augment.scale": FRACTION_BELOW_ONE,
+    "train.augment.blur": PROBABILITY,
+    "train.augment.*": NON_NEGATIVE,
     "*threshold": PROBABILITY,
     "*free_level": PROBABILITY,
     "*fraction*": PROBABILITY,

@@ -6,7 +6,10 @@ Where a grid cell points (`sim.grid.LabelGrid.tips`): `grid[k, r]` is 1 when an 
 the eq. 9 threshold of the virtual pose d_k ahead, in range r. Going down a column, the first row k that
 rises places the obstacle at the far tip of that row's sector (d_k ahead, then the threshold along the
 range's bearing): the sector of row k - 1, 0.2 m behind, was still free. The tips of the rows before it
-are seen free. Rows after it lie behind the obstacle and say nothing new.
+are seen free. Rows after it lie behind the obstacle and say nothing new. A row where every range
+rises at once, after an earlier row already rose, says that the way ahead is blocked from there on (the
+robot would stand in the obstacle): with `skip_blocked_row` it places nothing, or a thin post would grow
+a wall behind it.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ class MapParams:
     bounds: tuple[float, float]
     clearance: float           # m either side of a path: the robot's radius plus the tips' error
     horizon: float             # m of path checked ahead
+    skip_blocked_row: bool     # every range rising at once after an earlier row rose places nothing
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any]) -> MapParams:
@@ -68,6 +72,12 @@ class OccupancyMap:
         first = np.where(rising.any(axis=0), rising.argmax(axis=0), len(near))
         row = np.arange(len(near))[:, None]
         hit = row == first[None, :]
+        blocked = rising.all(axis=1)
+        if self.params.skip_blocked_row and blocked.any() and first.min() < blocked.argmax():
+            # Every range rising at one row after an earlier row showed the obstacle: the way ahead is
+            # blocked there (as the laser oracle marks it), no sighting in each range; their tips lie
+            # up to a metre past and beside the obstacle's front.
+            hit[blocked.argmax()] = False
         miss = (row < first[None, :]) & (near < self.params.free_level)
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         x = pose.x + c * self.tip_x - s * self.tip_y

@@ -127,6 +127,7 @@ class AcquisitionMachine:
     _relocating: bool = False
     _goal: Goal | None = None
     _turn: tuple[float, float] = (0.0, 0.0)
+    _search_sign: float = 1.0  # which way states 0 and 6 rotate, drawn on entry
 
     def __post_init__(self) -> None:
         front_gap = self.params.safe_d - self.robot.radius  # robot front to obstacle at P_g
@@ -161,6 +162,10 @@ class AcquisitionMachine:
             angle = math.radians(float(self.rng.uniform(lo, hi))) * (1.0 if self.rng.random() < 0.5 else -1.0)
             start = theta_alt(wrap_angle(obs.pose.yaw))
             self._turn = (start, start + angle)
+        elif state in (State.FIND_GOAL, State.FIND_EMPTY):
+            # A search that always turned one way started every empty run with the obstacle just turned
+            # away from at the same image edge: the right range's far rows were positive twice as often.
+            self._search_sign = 1.0 if self.rng.random() < 0.5 else -1.0
 
     def step(self, obs: Observation) -> MachineCommand:
         """Handle one tick; instantaneous transitions are followed within the same tick."""
@@ -189,7 +194,7 @@ class AcquisitionMachine:
         return self._turned
 
     def _search(self) -> MachineCommand:
-        return MachineCommand(0.0, self.params.turn_speed)
+        return MachineCommand(0.0, self._search_sign * self.params.turn_speed)
 
     def _rotate(self, error: float) -> MachineCommand:
         """Turn in place by `error` (rad), at most turn_speed; the last tick lands on it exactly."""

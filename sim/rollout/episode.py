@@ -1,7 +1,7 @@
 """One closed-loop drive around a waypoint loop: perceive, decide, step, and score the run (thesis 4.5).
 
 The controller sees only what `perceive` returns and the odometry; the ground truth and the world's
-exact footprints serve the scoring alone.
+exact footprints serve the scoring alone, among it where the first collision touched the robot.
 """
 
 from __future__ import annotations
@@ -16,14 +16,17 @@ import numpy as np
 
 from sim.control.motion import Controller, Point, goal_reached
 from sim.geometry import to_robot
+from sim.robot import arc
 from sim.rollout.scenarios import LoopShape
 from sim.simulator import Simulator
-from sim.types import Command
+from sim.types import Command, Pose2D
 
 Observe = Callable[[Simulator], Any]
 # What `perceive` makes of an observation (an occupancy grid, or None for the blind arm): `on_step` is
 # handed the same type.
 Grid = TypeVar("Grid", bound="np.ndarray | None")
+# Directions probed around the refused pose for the touched point: 5 degree steps.
+CONTACT_DIRECTIONS = np.linspace(-math.pi, math.pi, 72, endpoint=False)
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,23 @@ class LoopSettings:
         return Limits(1.0 / self.control_hz, self.timeout_s, self.max_collisions, goal_tolerance)
 
 
+@dataclass(frozen=True)
+class Contact:
+    """A collision: when, the robot's true pose (world frame; a refused move leaves it where it decided),
+    and the touched point of its rim in its own frame (x ahead, y left), found on the world's footprints."""
+
+    time_s: float
+    pose: tuple[float, float, float]
+    point: tuple[float, float]
+    reversing: bool  # the refused move went backwards
+
+    @property
+    def bearing(self) -> float:
+        """Direction of the touched point from the direction of travel (rad, left positive)."""
+        x, y = self.point
+        return math.atan2(-y, -x) if self.reversing else math.atan2(y, x)
+
+
 @dataclass
 class EpisodeResult:
     """Scores of one episode; `success` = every waypoint of the loop reached without a collision."""
@@ -63,18 +83,36 @@ class EpisodeResult:
     timed_out: bool
     step_ms: list[float] = field(default_factory=list)
     step_cpu_ms: list[float] = field(default_factory=list)
-    trajectory: list[tuple[float, float, float]] = field(default_factory=list)
+    trajectory: list[tuple[float, float, float]] = field(default_factory=list)  # true poses, one a step
+    contact: Contact | None = None  # the first collision
+
+
+def contact_of(sim: Simulator, pose: Pose2D, command: Command, dt: float, robot_radius: float) -> Contact:
+    """Where the refused move from `pose` would have touched: the rim point of the refused pose deepest
+    inside a footprint (obstacle or wall), in the robot frame of `pose`."""
+    limits = sim.params
+    v = max(-limits.max_linear, min(limits.max_linear, command.linear))
+    w = max(-limits.max_angular, min(limits.max_angular, command.angular))
+    target = arc(pose, v, w, dt)  # as the robot computed it before refusing it
+    rim = [(target.x + robot_radius * math.cos(target.yaw + a),
+            target.y + robot_radius * math.sin(target.yaw + a)) for a in CONTACT_DIRECTIONS]
+    x, y = to_robot(min(rim, key=lambda point: sim.world.clearance(*point)), pose)
+    return Contact(float(sim.time), (float(pose.x), float(pose.y), float(pose.yaw)), (float(x), float(y)),
+                   bool(v < 0))
 
 
 def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, observe: Observe,
                 perceive: Callable[[Any], Grid], limits: Limits, robot_radius: float,
-                on_step: Callable[[Simulator, Any, Grid, Command], None] | None = None) -> EpisodeResult:
+                on_step: Callable[[Simulator, Any, Grid, Command], None] | None = None,
+                on_contact: Callable[[Simulator, Grid], None] | None = None) -> EpisodeResult:
     """Drive to each goal (world frame) in turn, switching on odometry (eq. 12), until the loop is
     closed, the time runs out or `limits.max_collisions` collisions happened.
 
     `observe` reads the sensor (simulator work, untimed); `step_ms` times the control step proper,
     `perceive` (e.g. inference) plus the controller's decision, on the wall clock and `step_cpu_ms` on
     this thread's CPU clock (what one core spends, even when other processes share it).
+    `on_contact` gets each new collision right after it, with the grid the refused move was decided on:
+    the robot still stands where it perceived it.
     """
     controller.reset()
     start = sim.ground_truth().pose
@@ -84,6 +122,7 @@ def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, 
     reached, collisions, length = 0, 0, 0.0
     clearance = sim.world.clearance(start.x, start.y) - robot_radius
     was_blocked = False
+    contact: Contact | None = None
     step_ms: list[float] = []
     step_cpu_ms: list[float] = []
     while reached < len(waypoints) and sim.time < limits.timeout_s and collisions < limits.max_collisions:
@@ -96,8 +135,14 @@ def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, 
         step_cpu_ms.append((time.thread_time() - cpu_tick) * 1e3)
         if on_step is not None:
             on_step(sim, observation, grid, command)
+        before = Pose2D(*trajectory[-1])
         blocked = sim.step(command.linear, command.angular, limits.control_dt)
-        collisions += int(blocked and not was_blocked)  # a contact held over several steps is one
+        if blocked and not was_blocked:  # a contact held over several steps is one
+            collisions += 1
+            if contact is None:
+                contact = contact_of(sim, before, command, limits.control_dt, robot_radius)
+            if on_contact is not None:
+                on_contact(sim, grid)
         was_blocked = blocked
         truth = sim.ground_truth().pose
         length += math.dist(trajectory[-1][:2], (truth.x, truth.y))
@@ -109,5 +154,5 @@ def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, 
         success=reached == len(waypoints) and collisions == 0, waypoints_reached=reached,
         waypoints=len(waypoints), collisions=collisions, time_s=float(sim.time), path_length=length,
         min_clearance=float(clearance), timed_out=reached < len(waypoints) and sim.time >= limits.timeout_s,
-        step_ms=step_ms, step_cpu_ms=step_cpu_ms, trajectory=trajectory,
+        step_ms=step_ms, step_cpu_ms=step_cpu_ms, trajectory=trajectory, contact=contact,
     )

@@ -1,7 +1,10 @@
 """Waypoint loops with obstacles on every leg (thesis Fig. 15), generated from seeds for a world family,
-the obstacles drawn from that family's own shape and texture catalogue.
+the obstacles drawn from that family's own shape and texture catalogue, and the seeds of the loop sets.
 
 Each leg's straight line is blocked, so a controller that ignores its sensor cannot close the loop.
+The loops of each use come from their own stream of seeds (`loop_seed`): the acquire stage's patrols
+(recorded and trained on), the drive stage's validation loops (what models and controllers may be
+chosen on) and its test loops (reported only), so no loop is ever in two of them.
 """
 
 from __future__ import annotations
@@ -22,6 +25,16 @@ Point = tuple[float, float]
 DRAWS = 60  # candidate obstacles per placement before the loop is redrawn (deterministic either way)
 ATTEMPTS = 20  # loops drawn for one seed before giving up
 RIM_ANGLES = np.linspace(0.0, 2 * math.pi, 16, endpoint=False)  # circle footprints checked at these
+# The streams of loop seeds, one per use of a loop; the fourth entry of the seed sequence.
+PATROL_LOOPS = 1  # the acquire stage's patrols (as patrol seeds always were)
+VALIDATION_LOOPS = 2  # the drive stage's validation loops
+TEST_LOOPS = 3  # the drive stage's test loops
+SMALL_LOOPS = 4  # the drive stage's loops of thin posts and low obstacles
+
+
+def loop_seed(seed: int, family: str, index: int, stream: int) -> int:
+    """The scenario seed of loop `index` of `family` in `stream`, for the run seed `seed`."""
+    return int(np.random.SeedSequence([seed, FAMILIES.index(family), index, stream]).generate_state(1)[0])
 
 
 @dataclass(frozen=True)

@@ -12,3 +12,6 @@ occupied: 0.5             # log-odds above which a cell blocks
 bounds: [-2.0, 3.0]       # log-odds clamp: a false alarm clears in a few free views
 clearance: 0.55           # m either side of a path: robot radius 0.27 plus the tips' error
 horizon: 1.5              # m of path checked; a detour's intermediary goal lies this far
+skip_blocked_row: false   # true: a row where every range rises at once after an earlier row rose (the way
+                          # blocked, as the oracle marks it) places nothing. It lifts the oracle (dense 98 ->
+                          # 100 of 100 validation loops) but costs the camera 8 of 120 (docs/experiments.md)

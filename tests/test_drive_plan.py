@@ -1,0 +1,168 @@
+"""The drive stage's plan (validation and test loop sets, arms), its Wilson intervals and its failure
+classes: from hand-made grids and from real PyBullet collisions of a blind robot."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pipeline import drive
+from pipeline.driving.failures import Failure, FailureSettings, classify
+from pipeline.evaluation.intervals import wilson_interval
+from pipeline.runtime.config import compose
+from pipeline.runtime.errors import ConfigError
+from sim.control.motion import Blind, Motion
+from sim.grid import LabelGrid
+from sim.obstacles import ObstacleSpec
+from sim.params import RobotParams, WorldSpec
+from sim.rollout.episode import Contact, EpisodeResult, Limits, run_episode
+from sim.rollout.scenarios import bounding_circle
+from sim.simulator import Simulator
+from sim.types import Pose2D
+
+SMALL = ["drive.loops.validation=2", "drive.loops.test=3", "drive.loops.small=2", "drive.loops.blind=1"]
+SETTINGS = FailureSettings(head_on_deg=30.0, near_m=1.0, free_below=0.5, stuck_window_s=20.0,
+                           stuck_progress_m=0.5)
+GRID = LabelGrid.from_settings(3.0, 16, "linear", math.radians(58.0), 5, 1.0)  # rows 0.2 m apart
+
+
+def episodes(jobs: list[drive.EpisodeJob | drive.PrototypeJob]) -> list[drive.EpisodeJob]:
+    return [job for job in jobs if isinstance(job, drive.EpisodeJob)]
+
+
+def test_plan_drives_both_sets_with_camera_and_oracle_and_blind_on_the_first_test_loops() -> None:
+    jobs = drive.plan(compose(SMALL))
+    assert jobs == drive.plan(compose(SMALL))  # the order is the results' order: it must not move
+    runs = episodes(jobs)
+    counts = {(loops, arm): sum((j.loops, j.arm) == (loops, arm) for j in runs)
+              for loops in drive.SETS for arm in drive.ARMS}
+    assert counts == {("val", "camera"): 6, ("val", "oracle"): 6, ("val", "blind"): 0,
+                      ("test", "camera"): 9, ("test", "oracle"): 9, ("test", "blind"): 3,
+                      ("small", "camera"): 6, ("small", "oracle"): 6, ("small", "blind"): 0}
+    assert {j.family for j in runs if j.loops == "val"} == {"sparse", "dense", "novel"}
+    assert {j.family for j in runs if j.loops == "test"} == {"sparse", "dense", "unknown"}
+    assert {j.family for j in runs if j.loops == "small"} == {"sparse", "dense", "unknown"}
+    assert {j.index for j in runs if j.arm == "blind"} == {0}
+    # the slow arms first, the prototype tests between, the fast blind episodes last
+    kinds = [j.arm if isinstance(j, drive.EpisodeJob) else "prototype" for j in jobs]
+    first = kinds.index("prototype")
+    assert set(kinds[:first]) == {"camera", "oracle"} and kinds[first:first + 3] == ["prototype"] * 3
+    assert set(kinds[first + 3:]) == {"blind"}
+    [shown] = [j for j in runs if j.record]
+    assert (shown.loops, shown.arm, shown.family, shown.index) == ("test", "camera", "dense", 0)
+
+
+def test_an_oracle_only_plan_needs_no_model() -> None:
+    jobs = drive.plan(compose([*SMALL, "drive.arms=[oracle]"]))
+    assert all(isinstance(j, drive.EpisodeJob) and j.arm == "oracle" and not j.record for j in jobs)
+    assert len(jobs) == 6 + 9 + 6
+
+
+def test_small_obstacle_loops_hold_only_posts_and_low_obstacles_and_test_loops_none() -> None:
+    cfg = compose([*SMALL, "drive.loops.small=6", "drive.loops.test=6"])
+    context = drive.make_context(cfg, None)
+    sizes = context.world.obstacles
+    kinds: dict[str, set[str]] = {"test": set(), "small": set()}
+    for job in episodes(drive.plan(cfg)):
+        if job.arm != "oracle" or job.loops == "val":
+            continue
+        for spec in drive.scenario_of(job, context).obstacles:
+            thin = bounding_circle(spec)[2] <= sizes.post.radius[1] * math.sqrt(2) + 1e-9
+            low = spec.height <= sizes.low.height[1]
+            kinds[job.loops].add("post" if thin else "low" if low else "standing")
+    assert kinds == {"test": {"standing"}, "small": {"post", "low"}}
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("drive.validation_families=[sparse,unknown]", r"drive\.validation_families: 'unknown' is the held-out"),
+    ("drive.families=[sparse,forest]", r"drive\.families: unknown families \['forest'\]"),
+    ("drive.arms=[camera,laser]", r"drive\.arms: expected some of"),
+    ("drive.loops.blind=4", r"drive\.loops\.blind = 4: blind drives the first test loops"),
+])
+def test_bad_drive_settings_name_their_key(override: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        drive.plan(compose([*SMALL, override]))
+
+
+def test_wilson_interval_matches_values_computed_by_hand() -> None:
+    # 0/10: centre = (z^2 / 2n) / (1 + z^2 / n) = 0.19208 / 1.38416, half-width the same: (0, 0.2775)
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.27754), abs=1e-5)
+    assert wilson_interval(10, 10) == pytest.approx((0.72246, 1.0), abs=1e-5)
+    # 95/100: centre 0.93335, half-width 0.04510
+    assert wilson_interval(95, 100) == pytest.approx((0.88825, 0.97846), abs=1e-5)
+    assert wilson_interval(5, 10) == pytest.approx((0.23659, 0.76341), abs=1e-5)
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+    with pytest.raises(ValueError):
+        wilson_interval(11, 10)
+
+
+def collided(bearing_deg: float, reversing: bool = False) -> EpisodeResult:
+    b = math.radians(bearing_deg)
+    contact = Contact(12.0, (1.0, 2.0, 0.5), (0.27 * math.cos(b), 0.27 * math.sin(b)), reversing)
+    return EpisodeResult(False, 1, 4, 1, 12.0, 5.0, 0.0, False, contact=contact)
+
+
+def failure_of(result: EpisodeResult, grids: tuple[np.ndarray, np.ndarray] | None = None) -> Failure:
+    failure = classify(result, SETTINGS, 0.2, grids, GRID)
+    assert failure is not None
+    return failure
+
+
+def test_collisions_are_head_on_within_the_angle_and_side_swipes_beyond() -> None:
+    assert failure_of(collided(0.0)).kind == "head_on"
+    assert failure_of(collided(-29.0)).kind == "head_on"
+    assert failure_of(collided(45.0)).kind == "side_swipe"
+    assert failure_of(collided(180.0, reversing=True)).kind == "head_on"  # backing into it
+    failure = failure_of(collided(45.0))
+    assert (failure.x, failure.y, failure.time_s, failure.bearing_deg) == (1.0, 2.0, 12.0, 45.0)
+    assert classify(EpisodeResult(True, 4, 4, 0, 80.0, 16.0, 0.2, False), SETTINGS, 0.2) is None
+
+
+def test_a_camera_collision_is_misjudged_only_when_the_oracle_saw_what_the_camera_called_free() -> None:
+    oracle = np.zeros((16, 5))
+    oracle[3:, 2] = 1.0  # an obstacle 0.6 m ahead, in the middle range
+    free, seen = np.full((16, 5), 0.1), np.full((16, 5), 0.1)
+    seen[4, 2] = 0.9
+    assert failure_of(collided(0.0), (free, oracle)).kind == "misjudged"
+    assert failure_of(collided(0.0), (seen, oracle)).kind == "head_on"  # seen, not avoided
+    assert failure_of(collided(0.0), (free, np.zeros((16, 5)))).kind == "head_on"
+    far = np.zeros((16, 5))
+    far[8:, 2] = 1.0  # only beyond the near rows (1.6 m)
+    assert failure_of(collided(0.0), (free, far)).kind == "head_on"
+    # a contact beside the span looks into the outermost range on its side
+    left = np.zeros((16, 5))
+    left[:3, 0] = 1.0
+    assert failure_of(collided(70.0), (free, left)).kind == "misjudged"
+    assert failure_of(collided(-70.0), (free, left)).kind == "side_swipe"
+
+
+def test_a_timeout_says_whether_the_robot_was_stuck() -> None:
+    moving = [(0.05 * k, 0.0, 0.0) for k in range(751)]  # 0.05 m a step to the end
+    still = [*moving[:500], *([moving[500]] * 251)]  # no progress over the last 50 s
+    for trajectory, stuck in ((moving, False), (still, True)):
+        result = EpisodeResult(False, 2, 4, 0, 150.0, 30.0, 0.1, True, trajectory=trajectory)
+        failure = failure_of(result)
+        assert (failure.kind, failure.stuck, failure.x) == ("timeout", stuck, trajectory[-1][0])
+
+
+def test_a_blind_robot_hits_the_post_ahead_head_on_and_grazes_the_post_beside() -> None:
+    cfg = compose()
+    robot = RobotParams.from_dict(cfg.robot)
+    world = replace(WorldSpec.from_dict(cfg.world, 3), obstacle_count=(0, 0))
+    motion = Motion(speed=0.4, gain=1.5, heading_gate=math.radians(25), max_linear=robot.max_linear,
+                    max_angular=robot.max_angular, goal_tolerance=0.3)
+    post = 0.2
+    for lateral, expected in ((0.0, "head_on"), (robot.radius + post - 0.05, "side_swipe")):
+        spec = ObstacleSpec("cylinder", 1.5, lateral, (post,), 1.0, 0.0, (0.2, 0.3, 0.7, 1.0))
+        with Simulator(world, robot, 3, start=Pose2D(0.0, 0.0, 0.0), extra_obstacles=(spec,)) as sim:
+            result = run_episode(sim, [(4.0, 0.0)], Blind(motion), lambda s: None, lambda _: None,
+                                 Limits(0.2, 20.0, 1, 0.3), robot.radius)
+        assert result.collisions == 1 and result.contact is not None
+        assert failure_of(result).kind == expected, result.contact
+        # the touched point lies on the post's surface (to the 5-degree probing), seen from the robot
+        x, y = result.contact.point
+        robot_x, robot_y, _ = result.contact.pose
+        assert abs(math.hypot(robot_x + x - 1.5, robot_y + y - lateral) - post) < 0.03
