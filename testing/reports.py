@@ -22,7 +22,8 @@ VALIDATION_FAMILIES = ("sparse", "dense", "novel")
 # (set, arm, families, episodes per family, closed loops per family)
 DRIVE_RUNS = [("val", "camera", VALIDATION_FAMILIES, 10, 8), ("val", "oracle", VALIDATION_FAMILIES, 10, 10),
               ("test", "camera", FAMILIES, 20, 16), ("test", "oracle", FAMILIES, 20, 20),
-              ("test", "blind", FAMILIES, 5, 0)]
+              ("test", "blind", FAMILIES, 5, 0), ("small", "camera", FAMILIES, 10, 3),
+              ("small", "oracle", FAMILIES, 10, 10)]
 
 
 def png(width: int = 8, height: int = 6) -> bytes:

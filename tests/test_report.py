@@ -96,6 +96,9 @@ def test_controller_section_gives_each_loop_sets_success_with_its_interval_and_t
     validation = controller[controller.index("validation loops"):controller.index("Runs per loop set")]
     assert "| novel | 0.8 \\[0.4902, 0.9433\\] | 1 \\[0.7225, 1\\] |" in validation
     assert "unknown" not in validation and "blind" not in validation
+    # the small-obstacle loops: camera and oracle, the test families
+    small = controller[controller.index("small-obstacle loops"):controller.index("validation loops")]
+    assert "| unknown | 0.3 \\[0.1078, 0.6032\\] | 1 \\[0.7225, 1\\] |" in small
     # the runs, their interval from the counts, and the failure classes
     assert "| test | camera | unknown | 16 / 20 \\[0.584, 0.9193\\] | 4 |" in controller
     assert "| test | camera | unknown | 4 | 2 | 0 | 2 | 0 | 0 |" in controller
