@@ -205,15 +205,13 @@ def evaluation_metrics(results: dict[str, SplitResult], dataset: Dataset, reps: 
     for family, of_family in results["val"].families.items():
         metrics[f"val_auc_{family}"] = _number(of_family.summary.mean)
         metrics[f"val_auc_{family}_ci95"] = _numbers(of_family.summary.mean_ci)
-    for split, result in results.items():
-        metrics[f"{SPLIT_NAMES[split]}_min_row_auc"] = _number(_min_row(result.summary)[1])
     train_bags = [b for b, s in enumerate(dataset.meta.bag_splits) if s == "train"]
     metrics["train_groups"] = len({dataset.meta.bag_groups[b] for b in train_bags})
     for split, result in results.items():
-        metrics[f"{SPLIT_NAMES[split]}_groups"] = result.groups
-    for split, result in results.items():
         summary = result.summary
-        row, _ = _min_row(summary)
+        row, worst = _min_row(summary)
+        metrics[f"{SPLIT_NAMES[split]}_min_row_auc"] = _number(worst)
+        metrics[f"{SPLIT_NAMES[split]}_groups"] = result.groups
         metrics[SPLIT_NAMES[split]] = {
             "frames": len(result.indices),
             "bags": len(np.unique(dataset.bag_index[result.indices])),

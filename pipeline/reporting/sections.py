@@ -25,11 +25,11 @@ PARAMETER_GROUPS = (
 _INLINE_LIST_LENGTH = 6  # longer lists get their own table or are only counted
 # The evaluation's split blocks and the headline mean AUC key of each (its interval: the key + `_ci95`).
 _EVALUATION_SPLITS = {"val": "mean_auc_val", "test_unknown": "test_unknown_auc_mean"}
-# The drive metrics of one loop set and arm (`test_camera_success_rate_dense`); table.csv has them all.
-_DRIVE_KEY = re.compile(r"^(val|test|small)_(camera|oracle|blind)_")  # the sets of _DRIVE_SETS
 _DRIVE_SETS = {"test": ("test loops", ("camera", "oracle", "blind")),  # blind drives test loops only
                "small": ("small-obstacle loops (thin posts, low obstacles)", ("camera", "oracle")),
                "val": ("validation loops", ("camera", "oracle"))}
+# The drive metrics of one loop set and arm (`test_camera_success_rate_dense`); table.csv has them all.
+_DRIVE_KEY = re.compile(rf"^({'|'.join(_DRIVE_SETS)})_(camera|oracle|blind)_")
 _FAILURE_CLASSES = ("head_on", "side_swipe", "misjudged", "timeout")
 
 
@@ -313,7 +313,7 @@ def _drive_success_tables(metrics: dict[str, Any]) -> list[Block]:
     """Per loop set: one row per family (and all), one column per arm, each success rate [95% interval]."""
     rates: dict[tuple[str, str, str], str] = {}
     for key, value in metrics.items():
-        match = re.match(rf"^({'|'.join(_DRIVE_SETS)})_(camera|oracle|blind)_success_rate(_[a-z0-9]+)?$", key)
+        match = re.match(rf"{_DRIVE_KEY.pattern}success_rate(_[a-z0-9]+)?$", key)
         if match and match.group(3) != "_ci95":
             loops, arm, family = match.group(1), match.group(2), (match.group(3) or "_all")[1:]
             rates[(loops, arm, family)] = _with_interval(value, metrics.get(f"{key}_ci95"))
