@@ -30,7 +30,6 @@ _DRIVE_SETS = {"test": ("test loops", ("camera", "oracle", "blind")),  # blind d
                "val": ("validation loops", ("camera", "oracle"))}
 # The drive metrics of one loop set and arm (`test_camera_success_rate_dense`); table.csv has them all.
 _DRIVE_KEY = re.compile(rf"^({'|'.join(_DRIVE_SETS)})_(camera|oracle|blind)_")
-_FAILURE_CLASSES = ("head_on", "side_swipe", "misjudged", "timeout")
 
 
 def identity_section(identity: Sequence[tuple[str, str]]) -> Section:
@@ -333,8 +332,12 @@ def _drive_success_tables(metrics: dict[str, Any]) -> list[Block]:
 
 
 def _drive_run_tables(rows: list[dict[str, str]]) -> list[Block]:
-    """table.csv in two tables: the runs' figures, then how many failed in which way (failures.csv)."""
+    """table.csv in two tables: the runs' figures, then how many failed in which way (failures.csv).
+    The failure counts are table.csv's columns after the figures (the classes of pipeline.driving.failures
+    and `stuck`), so the report names no class of its own."""
     figures = ["collisions", "waypoints_reached", "time_s", "path_over_shortest", "min_clearance_m"]
+    columns = list(rows[0]) if rows else figures
+    classes = columns[columns.index(figures[-1]) + 1:]
     runs = Table(
         ["set", "arm", "family", "closed / episodes [95% interval]", *figures],
         [[row["set"], row["arm"], row["family"], _closed_loops(int(row["successes"]), int(row["episodes"])),
@@ -342,9 +345,9 @@ def _drive_run_tables(rows: list[dict[str, str]]) -> list[Block]:
         "Runs per loop set, controller and family (time and path: closed loops only)",
     )
     failures = Table(
-        ["set", "arm", "family", "failed", *_FAILURE_CLASSES, "stuck"],
+        ["set", "arm", "family", "failed", *classes],
         [[row["set"], row["arm"], row["family"], str(int(row["episodes"]) - int(row["successes"])),
-          *(row[kind] for kind in (*_FAILURE_CLASSES, "stuck"))] for row in rows],
+          *(row[kind] for kind in classes)] for row in rows],
         "Failed episodes by class (reports/drive/failures.csv lists each; misjudged: the laser saw the "
         "obstacle the camera called free; stuck: timeouts without progress)",
     )
