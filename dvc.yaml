@@ -37,6 +37,7 @@ stages:
       - pipeline/labelling   # the patrols' laser driver sees the label grid
       - pipeline/runtime/atomic.py
       - pipeline/runtime/config.py
+      - pipeline/runtime/executor.py   # local processes or Ray tasks; the bags are the same
       - pipeline/runtime/monitor.py
       - pipeline/runtime/pool.py
       # the straight runs, and the patrols' loops and driver; bags persist, so a re-run re-records none
@@ -49,6 +50,7 @@ stages:
       - acquire
       - grid   # the label grid the patrols' laser driver sees
       - loop   # the patrols' waypoint loops
+      - executor   # read to run the jobs; changes no bag (a changed one re-plans and reuses every bag)
     outs:
       - data/bags:
           persist: true   # bags recorded with the same parameters are reused (thesis 4.4.5)
@@ -141,6 +143,7 @@ stages:
       - pipeline/runtime/atomic.py
       - pipeline/runtime/config.py
       - pipeline/runtime/csvfile.py
+      - pipeline/runtime/executor.py
       - pipeline/runtime/monitor.py
       - pipeline/runtime/pool.py
       - sim
@@ -152,6 +155,7 @@ stages:
       - loop
       - controller
       - drive
+      - executor   # read to run the episodes; changes no result
       - acquire.heldout.family   # never a validation family
     outs:
       - reports/drive
@@ -177,6 +181,8 @@ stages:
           cache: false
       - reports/report.tex:
           cache: false
+      - reports/report.html:
+          cache: false
 
 metrics:
   - reports/acquire/metrics.json
@@ -189,15 +195,30 @@ metrics:
 # whose listings a fresh clone's empty cache lacks (a plot named by its path inside reports/train
 # made a single-stage `dvc exp run` there fail: "failed to load directory ('reports', 'train')").
 # Image plots can only be named by their path, so the figures (preview, AUC heatmap) are left to
-# reports/report.md, which links them all.
+# reports/report.md, which links them all. `dvc plots show` draws these three for the workspace,
+# `dvc plots diff <rev or experiment> ...` overlays them run against run (README, cookbook).
 plots:
   - loss:
+      template: linear
       x: epoch
       y:
         reports/train/loss.csv: [train_loss, val_loss]
       title: Training vs validation loss
+      x_label: epoch
+      y_label: loss (train.loss)
   - roc:
+      template: simple
       x: fpr
-      y:
+      y:   # the columns of the default evaluate.roc_cells: other cells need their names here
         reports/evaluate/roc.csv: [tpr_d0_r2, tpr_d4_r0, tpr_d8_r2, tpr_d12_r4]
-      title: ROC curves of selected cells
+      title: ROC curves of selected cells (validation split)
+      x_label: false positive rate
+      y_label: true positive rate
+  - auc_per_distance:
+      template: linear
+      x: distance_m
+      y:
+        reports/evaluate/auc_per_distance.csv: [auc_val, auc_test_unknown]
+      title: AUC per intermediary distance (mean over the ranges)
+      x_label: distance ahead (m)
+      y_label: ROC AUC

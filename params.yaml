@@ -208,6 +208,7 @@ extract:
   image_height: 64
   val_fraction: 0.2
   preview_frames: 12
+  chunk_frames: 256
 model:
   name: resnet
   stem_channels: 16
@@ -227,13 +228,16 @@ train:
   lr: 0.001
   lr_schedule: cosine
   batch_size: 64
-  epochs: 40
+  epochs: 20
   steps_per_epoch: 300
   eval_batch_size: 512
+  precision: auto
   device: auto
   threads: 2
   select_on: val_auc
   max_dataset_mib: 4096
+  stream: auto
+  shuffle_buffer_chunks: 16
   augment:
     flip: true
     color_gain: 0.15
@@ -306,10 +310,14 @@ drive:
   - oracle
   - blind
   loops:
-    validation: 40
-    test: 100
-    small: 40
+    validation: 30
+    test: 50
+    small: 20
     blind: 10
+  oracle_loops:
+    validation: 10
+    test: 30
+    small: 10
   loop_obstacles:
     standard:
       post: 0.0
@@ -350,8 +358,10 @@ drive:
     frames: 300
     height: 192
     bag_frames: 240
+  bags: filmed
 report:
   title: Self-supervised camera obstacle avoidance
+  baseline: true
   checks:
     bottleneck_share: 0.5
     acquisition_efficiency: 0.7
@@ -363,6 +373,8 @@ report:
     trend_epochs: 3
     overfit_rise: 0.05
     underfit_drop: 0.05
+executor:
+  kind: local
 paths:
   bags: data/bags
   dataset: data/dataset.h5
@@ -377,6 +389,7 @@ paths:
   report:
     markdown: reports/report.md
     latex: reports/report.tex
+    html: reports/report.html
     compare_markdown: reports/compare.md
     compare_latex: reports/compare.tex
 seed: 7

@@ -13,6 +13,7 @@ defaults:
   - controller: v3
   - drive: default
   - report: default
+  - executor: local   # where acquire and drive run their jobs: local processes, or ray
   - paths: default    # every file and folder the stages read and write
   - profile: default
   - _self_

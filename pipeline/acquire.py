@@ -20,7 +20,7 @@ import multiprocessing as mp
 import os
 import queue
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -31,12 +31,13 @@ from omegaconf import DictConfig, OmegaConf
 from pipeline.acquisition.patrol import PatrolJob, plan_patrols, record_patrol_job
 from pipeline.acquisition.recording import count, save_recording, sensor_costs
 from pipeline.bags.names import MANIFEST
+from pipeline.bags.transfer import bag_files, write_bag_files
 from pipeline.bags.writer import clean_partial_bags
 from pipeline.runtime.cli import run_stage
 from pipeline.runtime.config import build_settings, container, params_hash
 from pipeline.runtime.errors import ConfigError, SimulationError
+from pipeline.runtime.executor import ExecutorSettings, executor_settings, run_jobs, scratch_dir, start
 from pipeline.runtime.monitor import StageMonitor, write_json
-from pipeline.runtime.pool import run_jobs
 from pipeline.runtime.progress import bar
 from sim.params import ACQUISITION_BEHAVIOUR, FAMILIES, AcquisitionParams, RobotParams, WorldSpec
 
@@ -67,6 +68,7 @@ class WorldJob:
 
 Job = WorldJob | PatrolJob
 JobResult = tuple[list[dict[str, Any]], tuple[float, float]]  # manifest entries, (render, scan) seconds
+BagFiles = dict[str, dict[str, bytes]]  # bag name -> its files' bytes (transfer.bag_files)
 
 
 def world_seed(seed: int, family: str, world_index: int) -> int:
@@ -210,6 +212,14 @@ def _run_job(worker: _Worker, job: Job) -> JobResult:
     return record_world(job, worker.out_dir, worker.progress)
 
 
+def _run_job_shipped(worker: _Worker, job: Job) -> tuple[JobResult, BagFiles]:
+    """The job recorded into a scratch folder of the worker's machine, its bags sent back as bytes (the
+    worker's own folder is unused: it may be on another machine)."""
+    with scratch_dir("acquire") as scratch:
+        result = _run_job(_Worker(scratch, None), job)
+        return result, {entry["name"]: bag_files(scratch / entry["name"]) for entry in result[0]}
+
+
 def acquire(cfg: DictConfig, out_dir: Path, report_dir: Path) -> dict[str, Any]:
     """Record every planned bag into `out_dir` (reusing finished ones), write the manifest there and the
     metrics into `report_dir`.
@@ -217,6 +227,7 @@ def acquire(cfg: DictConfig, out_dir: Path, report_dir: Path) -> dict[str, Any]:
     The plan's counts are checked first: a plan that fails them touches nothing on disk.
     """
     jobs = plan(cfg)
+    executor = executor_settings(cfg)
     workers = int(cfg.acquire.workers) or os.cpu_count() or 1
     out_dir.mkdir(parents=True, exist_ok=True)
     clean_partial_bags(out_dir)
@@ -250,7 +261,7 @@ def acquire(cfg: DictConfig, out_dir: Path, report_dir: Path) -> dict[str, Any]:
     todo = {number: job for number, job in enumerate(jobs) if number not in entries}
     with StageMonitor("acquire") as monitor:
         try:
-            frames_recorded = _run_jobs(todo, out_dir, workers, finished)
+            frames_recorded = _run_jobs(todo, out_dir, int(cfg.acquire.workers), finished, executor)
         except BaseException:
             clean_partial_bags(out_dir)  # the staging folders of workers stopped mid-bag
             raise
@@ -258,36 +269,65 @@ def acquire(cfg: DictConfig, out_dir: Path, report_dir: Path) -> dict[str, Any]:
     monitor.record(frames_recorded, "frames")
     metrics = _metrics(bags, monitor, workers, reused_bags, [costs[number] for number in sorted(costs)])
     metrics["bags_not_in_plan"] = len(not_in_plan)
+    metrics["executor"] = executor.kind
     write_json(report_dir / "metrics.json", metrics)
     return metrics
 
 
-def _run_jobs(jobs: dict[int, Job], out_dir: Path, workers: int,
-              finished: Callable[[int, JobResult], None]) -> int:
-    """Simulate the worlds (numbered in plan order) over `workers` processes, with a bar of bags done,
-    frames/s and ETA; `finished(number, result)` as each world is done, in the order they finish.
+def _run_jobs(jobs: dict[int, Job], out_dir: Path, workers: int, finished: Callable[[int, JobResult], None],
+              executor: ExecutorSettings) -> int:
+    """Simulate the worlds (numbered in plan order) on the executor, `workers` at once (`acquire.workers`:
+    0 is one per core, or on Ray as many as the cluster takes), with a bar of bags done, frames/s and
+    ETA; `finished(number, result)` as each world is done, in the order they finish.
 
-    Returns the number of frames recorded. A failing world stops the others (the pool is terminated)
-    and its exception is raised here, an OSError as the OSError it was.
+    Local workers write their bags into `out_dir` themselves; Ray's send them back and they are written
+    here, a world's bags before its `finished` (its manifest entries). Returns the number of frames
+    recorded. A failing world stops the others and its exception is raised here, an OSError as the
+    OSError it was.
     """
+    if jobs:  # every bag reused: no cluster needed
+        start(executor, workers)
     progress_bar = bar(sum(job.recordings for job in jobs.values()), "acquire", "bag")
-    progress = mp.get_context("fork").Queue()
+    shipped = not executor.shares_files
+    progress = None if shipped else mp.get_context("fork").Queue()
     frames = 0
 
     def drain() -> None:
         nonlocal frames
-        frames += _drain(progress, progress_bar)
+        if progress is not None:
+            frames += _drain(progress, progress_bar)
 
     numbers = list(jobs)
+    results: Iterator[tuple[int, JobResult]]
+    if shipped:
+        results = _received(run_jobs(executor, _run_job_shipped, list(jobs.values()), workers, _Worker,
+                                     (out_dir, None)), out_dir, progress_bar)
+    else:
+        results = run_jobs(executor, _run_job, list(jobs.values()), workers, _Worker, (out_dir, progress),
+                           idle=drain)
     try:
-        for index, result in run_jobs(_run_job, list(jobs.values()), workers, _Worker, (out_dir, progress),
-                                      idle=drain):
+        for index, result in results:
+            if shipped:
+                frames += sum(entry["frames"] for entry in result[0])
             finished(numbers[index], result)
             drain()
         drain()
     finally:
         progress_bar.close()
     return frames
+
+
+def _received(results: Iterator[tuple[int, tuple[JobResult, BagFiles]]], out_dir: Path,
+              progress_bar: Any) -> Iterator[tuple[int, JobResult]]:
+    """Ray's results, each world's bags written into `out_dir` (before the caller lists them in the
+    manifest) and counted on the bar."""
+    for index, (result, bags) in results:
+        for name, files in bags.items():
+            if not (out_dir / name).exists():  # as a local worker does: a finished bag is kept
+                write_bag_files(out_dir / name, files)
+        for entry in result[0]:
+            _advance(progress_bar, entry["frames"])
+        yield index, result
 
 
 def _drain(progress: Any, progress_bar: Any) -> int:
@@ -299,10 +339,15 @@ def _drain(progress: Any, progress_bar: Any) -> int:
         except queue.Empty:
             return frames
         frames += bag_frames
-        progress_bar.frames = getattr(progress_bar, "frames", 0) + bag_frames
-        elapsed = max(progress_bar.format_dict["elapsed"], 1e-9)
-        progress_bar.set_postfix_str(f"{progress_bar.frames / elapsed:.0f} frames/s", refresh=False)
-        progress_bar.update(1)
+        _advance(progress_bar, bag_frames)
+
+
+def _advance(progress_bar: Any, bag_frames: int) -> None:
+    """One more bag of `bag_frames` frames on the bar."""
+    progress_bar.frames = getattr(progress_bar, "frames", 0) + bag_frames
+    elapsed = max(progress_bar.format_dict["elapsed"], 1e-9)
+    progress_bar.set_postfix_str(f"{progress_bar.frames / elapsed:.0f} frames/s", refresh=False)
+    progress_bar.update(1)
 
 
 def _load_manifest(out_dir: Path) -> dict[str, dict[str, Any]]:

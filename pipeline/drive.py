@@ -2,23 +2,26 @@
 controller on waypoint loops, against the laser oracle (upper bound) and a blind controller (lower
 bound); the simulation prototype tests; the drive and bag prediction videos.
 
-Two disjoint loop sets, each from its own seed stream (`loop_seed`): the validation loops of
-`drive.validation_families` (what a model or controller may be chosen on; never the held-out family)
-and the test loops of `drive.families` (reported only). Camera and oracle drive both, blind the first
-`drive.loops.blind` test loops. Each success rate comes with its Wilson 95 % interval, each failed
+Three disjoint loop sets, each from its own seed stream (`loop_seed`): the validation loops of
+`drive.validation_families` (what a model or controller may be chosen on; never the held-out family),
+the test loops of `drive.families` and their small-obstacle loops (reported only). The camera drives
+every loop, the oracle the first `drive.oracle_loops` of each set, blind the first `drive.loops.blind`
+test loops. Each success rate comes with its Wilson 95 % interval, each failed
 episode with its class (pipeline/driving/failures.py).
 
-Reads `paths.model` (its `model.ts`) and `paths.bags` when the camera arm runs (`drive.arms`); drives the
-`loop` group's loops, the oracle on the `grid` group's threshold; writes `paths.reports.drive`
-(`metrics.json`, `table.csv`, `failures.csv`, and with the camera arm `prototype.json`, `drive.mp4`,
-`bag_predictions.mp4`).
+Reads `paths.model` (its ONNX export `model.onnx`, run by onnxruntime) and `paths.bags` when the camera
+arm runs (`drive.arms`); drives the `loop` group's loops, the oracle on the `grid` group's threshold;
+writes `paths.reports.drive` (`metrics.json`, `table.csv`, `failures.csv`, and with the camera arm
+`prototype.json`, `drive.mp4`, `bag_predictions.mp4`; `episodes/` holds the episodes written as bags).
 """
 
 from __future__ import annotations
 
 import itertools
 import os
+import shutil
 import sys
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -28,20 +31,22 @@ from omegaconf import DictConfig
 
 from pipeline.bags.images import resize_to_model
 from pipeline.bags.names import FrameNames, TopicNames, find_bags
+from pipeline.bags.transfer import write_bag_files
 from pipeline.driving import prototype
+from pipeline.driving.episode_bag import EPISODES, EpisodeBags, EpisodeRecorder, episode_name, record_episode
 from pipeline.driving.failures import CLASSES, Failure, FailureSettings, classify
 from pipeline.driving.settings import DriveSettings, ObstacleShares, PrototypeSettings
 from pipeline.driving.video import write_bag_video, write_drive_video
 from pipeline.evaluation.intervals import wilson_interval
 from pipeline.labelling.labels import grid_from_cfg
 from pipeline.labelling.oracle import GridGeometry
-from pipeline.learning.model_io import EXPORT_FILE, ExportedModel, load_export
+from pipeline.learning.model_io import ONNX_FILE, ExportedModel, load_export
 from pipeline.runtime.cli import run_stage
 from pipeline.runtime.config import build_settings, container
 from pipeline.runtime.csvfile import write_csv
 from pipeline.runtime.errors import ConfigError, InputFileError
+from pipeline.runtime.executor import ExecutorSettings, executor_settings, run_jobs, scratch_dir
 from pipeline.runtime.monitor import StageMonitor, write_json
-from pipeline.runtime.pool import run_jobs
 from pipeline.runtime.progress import progress
 from sim.control.controllers import AVOIDANCE, BLIND
 from sim.control.motion import Controller
@@ -75,6 +80,7 @@ class EpisodeJob:
     seed: int  # its scenario seed
     arm: str
     record: bool = False  # keep frames for drive.mp4
+    bag: bool = False  # write the episode as an MCAP bag (drive.bags)
 
 
 @dataclass(frozen=True)
@@ -92,6 +98,7 @@ class EpisodeOutcome:
     frames: list[tuple[np.ndarray, np.ndarray, tuple[float, float, float]]] = field(default_factory=list)
     obstacles: list[tuple[tuple[float, float], float]] = field(default_factory=list)
     waypoints: tuple[tuple[float, float], ...] = ()
+    bag: dict[str, bytes] | None = None  # the episode's bag files, when the worker shares no files
 
 
 @dataclass(frozen=True)
@@ -111,6 +118,7 @@ class Context:
     prototype: PrototypeSettings
     seed: int
     mirror_average: bool  # each frame's prediction averaged with its mirror's (ExportedModel.predict)
+    bags: EpisodeBags  # where the episodes marked `bag` are written
 
 
 @dataclass(frozen=True)
@@ -133,7 +141,7 @@ class Worker:
         torch.set_num_threads(1)
         model = load_export(context.model_path)
         height, width = model.image_size
-        for _ in range(WARMUP_CALLS):  # TorchScript optimizes on the first calls: not part of the latency
+        for _ in range(WARMUP_CALLS):  # first calls allocate and optimize: not part of the latency
             model.predict(np.zeros((height, width, 3), np.uint8), context.mirror_average)
         grid = LabelGrid(model.distances, model.range_edges, context.grid.threshold)
         return cls(context, model, GridGeometry(grid, robot.radius, robot.laser.mount_yaw))
@@ -178,31 +186,41 @@ def run_job(worker: Worker, job: EpisodeJob | PrototypeJob
     at_contact: list[tuple[np.ndarray, np.ndarray]] = []  # camera arm: (camera, oracle) grids
     steps = itertools.count()
     with Simulator(scenario.world(context.world), context.robot, scenario.seed, start=scenario.start,
-                   extra_obstacles=scenario.obstacles) as sim:
+                   extra_obstacles=scenario.obstacles) as sim, \
+            _recorder(job, worker, scenario, sim) as recorder:
+        record = None if recorder is None else recorder.on_step
+        on_goal = None if recorder is None else recorder.on_goal
         if job.arm == "camera":
             def observe(s: Simulator) -> np.ndarray:
                 return s.camera().rgb
 
-            def on_step(s: Simulator, rgb: np.ndarray, grid: np.ndarray, _: Any) -> None:
+            def on_step(s: Simulator, rgb: np.ndarray, grid: np.ndarray, command: Any) -> None:
                 if next(steps) % context.pair_every == 0:
                     predictions.append(grid)
                     truths.append(worker.oracle_grid(s.scan()))
                 if job.record:
                     pose = s.ground_truth().pose
                     frames.append((rgb, grid, (pose.x, pose.y, pose.yaw)))
+                if record is not None:
+                    record(s, rgb, grid, command)
 
             def on_contact(s: Simulator, grid: np.ndarray) -> None:
                 if not at_contact:  # the refused move left the robot where it saw `grid`: scan there
                     at_contact.append((grid, worker.oracle_grid(s.scan())))
 
             result = run_episode(sim, scenario.goals, worker.controller_for("camera"), observe,
-                                 worker.predict, context.limits, context.robot.radius, on_step, on_contact)
+                                 worker.predict, context.limits, context.robot.radius, on_step, on_contact,
+                                 on_goal)
         elif job.arm == "oracle":
             result = run_episode(sim, scenario.goals, worker.controller_for("oracle"), Simulator.scan,
-                                 worker.oracle_grid, context.limits, context.robot.radius)
+                                 worker.oracle_grid, context.limits, context.robot.radius, record,
+                                 on_goal=on_goal)
         else:
             result = run_episode(sim, scenario.goals, worker.controller_for("blind"), lambda s: None,
-                                 lambda _: None, context.limits, context.robot.radius)
+                                 lambda _: None, context.limits, context.robot.radius, record,
+                                 on_goal=on_goal)
+        if recorder is not None:
+            recorder.finish(result)
         obstacles = [((o.x, o.y), o.radius) for o in sim.world.obstacles]
     failure = classify(result, context.failures, context.limits.control_dt,
                        at_contact[0] if at_contact else None, worker.geometry.grid)
@@ -210,7 +228,20 @@ def run_job(worker: Worker, job: EpisodeJob | PrototypeJob
     if not job.record:
         result.trajectory = []
     return EpisodeOutcome(job, result, scenario.loop_length, failure, pairs, frames,
-                          obstacles if job.record else [], scenario.waypoints)
+                          obstacles if job.record else [], scenario.waypoints,
+                          None if recorder is None else recorder.files)
+
+
+def _recorder(job: EpisodeJob, worker: Worker, scenario: Scenario, sim: Simulator
+              ) -> AbstractContextManager[EpisodeRecorder | None]:
+    """The episode's bag writer (pipeline/driving/episode_bag.py) when the plan marked it, else nothing."""
+    if not job.bag:
+        return nullcontext(None)
+    context = worker.context
+    metadata = {"set": job.loops, "family": job.family, "loop": job.index, "seed": job.seed, "arm": job.arm,
+                "controller": context.controller["name"]}
+    return record_episode(context.bags, episode_name(job.loops, job.family, job.index, job.arm), sim,
+                          scenario.goals, context.robot, worker.geometry.grid, job.arm, job.seed, metadata)
 
 
 def _prototype_frames(kind: str, worker: Worker) -> tuple[np.ndarray, np.ndarray]:
@@ -268,12 +299,15 @@ def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
     oracle episodes first, blind ones last (the fastest), so the workers end together."""
     drive = DriveSettings.from_group(cfg.drive)
     check_settings(drive, str(cfg.acquire.heldout.family))
-    counts = {"val": drive.loops.validation, "test": drive.loops.test, "small": drive.loops.small}
+    loops, oracle = drive.loops, drive.oracle_loops  # the oracle: the first of the set's loops
+    counts = {"camera": {"val": loops.validation, "test": loops.test, "small": loops.small},
+              "oracle": {"val": min(oracle.validation, loops.validation),
+                         "test": min(oracle.test, loops.test), "small": min(oracle.small, loops.small)}}
     families = set_families(drive)
     seed = int(cfg.seed)
     episodes = [EpisodeJob(loops, family, k, loop_seed(seed, family, k, SETS[loops]), arm)
                 for loops in SETS for arm in ("camera", "oracle") if arm in drive.arms
-                for family in families[loops] for k in range(counts[loops])]
+                for family in families[loops] for k in range(counts[arm][loops])]
     camera = [j for j in episodes if j.arm == "camera"]
     if camera:  # drive.mp4: the first test loop of the video family, else the first camera episode
         shown = next((j for j in camera if (j.loops, j.family) == ("test", drive.video.family)), camera[0])
@@ -281,6 +315,12 @@ def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
     blind = [EpisodeJob("test", family, k, loop_seed(seed, family, k, TEST_LOOPS), "blind")
              for family in families["test"] for k in range(drive.loops.blind)]
     prototypes = [PrototypeJob(kind) for kind in PROTOTYPE_KINDS] if camera else []
+
+    def with_bag(job: EpisodeJob) -> EpisodeJob:  # drive.bags: filmed = drive.mp4's episode, all, none
+        wanted = drive.bags == "all" or (drive.bags == "filmed" and job.record)
+        return replace(job, bag=True) if wanted else job
+
+    episodes, blind = [with_bag(j) for j in episodes], [with_bag(j) for j in blind]
     return [*episodes, *prototypes, *(blind if "blind" in drive.arms else [])]
 
 
@@ -306,16 +346,38 @@ def make_context(cfg: DictConfig, model_path: Path | None) -> Context:
         prototype=drive.prototype,
         seed=int(cfg.seed),
         mirror_average=drive.mirror_average,
+        bags=EpisodeBags(TopicNames.from_cfg(cfg.robot.topics), FrameNames.from_cfg(cfg.robot.frames),
+                         # Ray's workers may not see paths.reports.drive: their bags come back as bytes
+                         Path(cfg.paths.reports.drive) / EPISODES if executor_settings(cfg).shares_files
+                         else None),
     )
 
 
-def run_all(jobs: list[EpisodeJob | PrototypeJob], context: Context, workers: int) -> list[Any]:
-    """Results in plan order (so identical for any worker count), with a bar of jobs, rate and ETA."""
+def run_all(jobs: list[EpisodeJob | PrototypeJob], context: Context, workers: int,
+            executor: ExecutorSettings | None = None) -> list[Any]:
+    """Results in plan order (so identical for any worker count and executor), with a bar of jobs, rate
+    and ETA; `workers` as `drive.workers` (0: one per core, or on Ray as many as the cluster takes)."""
     results: list[Any] = [None] * len(jobs)
-    finished = run_jobs(run_job, jobs, workers, Worker.load, (context,))
+    executor = executor or ExecutorSettings()
+    if executor.shares_files:
+        finished = run_jobs(executor, run_job, jobs, workers, Worker.load, (context,))
+    else:  # Ray's workers may not see paths.model: the export goes along, as bytes
+        path = context.model_path
+        model = None if path is None else (path.name, path.read_bytes())
+        finished = run_jobs(executor, run_job, jobs, workers, load_shipped, (context, model))
     for index, result in progress(finished, total=len(jobs), desc="drive", unit="episode"):
         results[index] = result
     return results
+
+
+def load_shipped(context: Context, model: tuple[str, bytes] | None) -> Worker:
+    """`Worker.load` from the export's (file name, bytes), through a scratch copy on the worker's machine."""
+    if model is None:
+        return Worker.load(context)
+    name, data = model
+    with scratch_dir("drive-model") as scratch:
+        (scratch / name).write_bytes(data)
+        return Worker.load(replace(context, model_path=scratch / name))
 
 
 def _mean(values: list[float]) -> float:
@@ -425,6 +487,17 @@ def _rate(metrics: dict[str, Any], key: str) -> str:
     return f"{metrics[key]:.2f} [{low:.2f}, {high:.2f}]"
 
 
+def _write_shipped_bags(folder: Path, outcomes: list[EpisodeOutcome]) -> int:
+    """Write the episode bags workers sent back as bytes (dropping them from the outcomes); returns how
+    many episodes have a bag."""
+    for outcome in outcomes:
+        if outcome.bag is not None:
+            job = outcome.job
+            write_bag_files(folder / episode_name(job.loops, job.family, job.index, job.arm), outcome.bag)
+            outcome.bag = None
+    return sum(o.job.bag for o in outcomes)
+
+
 def run(cfg: DictConfig) -> None:
     out = Path(cfg.paths.reports.drive)
     drive = DriveSettings.from_group(cfg.drive)
@@ -433,7 +506,7 @@ def run(cfg: DictConfig) -> None:
                           f"expected one of {', '.join(AVOIDANCE)}")
     jobs = plan(cfg)  # the settings are checked before anything is loaded
     camera = "camera" in drive.arms
-    model_path = Path(cfg.paths.model) / EXPORT_FILE
+    model_path = Path(cfg.paths.model) / ONNX_FILE  # 4x faster a frame than TorchScript (docs/performance.md)
     model, bags = None, []
     if camera:
         model = load_export(model_path)  # fail here, clearly, before any worker starts
@@ -447,12 +520,14 @@ def run(cfg: DictConfig) -> None:
             raise ConfigError(f"paths.reports.drive: {out} holds a camera run's {', '.join(stale)}; a run "
                               f"without the camera arm writes elsewhere (paths.reports.drive=<folder>)")
     context = make_context(cfg, model_path if camera else None)
+    shutil.rmtree(out / EPISODES, ignore_errors=True)  # the episode bags there are this run's only
     workers = drive.workers or os.cpu_count() or 1
     tests: dict[str, Any] = {}
     video_frames = 0
     with StageMonitor("drive") as monitor:
-        results = run_all(jobs, context, workers)
+        results = run_all(jobs, context, drive.workers, executor_settings(cfg))
         outcomes = [r for r in results if isinstance(r, EpisodeOutcome)]
+        episode_bags = _write_shipped_bags(out / EPISODES, outcomes)
         metrics, rows = summarize(outcomes, set_families(drive))
         if model is not None:
             frames = {r[0]: (r[1], r[2]) for r in results if isinstance(r, tuple)}
@@ -479,6 +554,7 @@ def run(cfg: DictConfig) -> None:
         "failed_episodes": failed,
         "workers": min(workers, len(jobs)),
         "video_frames": video_frames,
+        "episode_bags": episode_bags,
         "stage": monitor.summary(),
     })
     if tests:

@@ -1,4 +1,4 @@
-"""Stage `evaluate`: ROC AUC per (distance, range) cell of the TorchScript export (what `drive` runs) on
+"""Stage `evaluate`: ROC AUC per (distance, range) cell of the ONNX export (what `drive` runs) on
 the val split (new worlds of the trained families, and the validation family) and on the held-out
 `unknown` family of the test split, overall and per val family, with bootstrap intervals over worlds
 (thesis 4.4.1, Fig. 14). The test AUC is reported on its own and feeds no selection."""
@@ -18,7 +18,7 @@ from sklearn.metrics import roc_curve
 from pipeline.dataset.schema import Dataset, read_dataset
 from pipeline.evaluation.auc import AUCSummary, CellAUC, bootstrap_auc, cell_auc, summarize
 from pipeline.evaluation.figures import plot_auc_heatmaps, plot_predictions, plot_roc
-from pipeline.learning.model_io import EXPORT_FILE, ExportedModel, load_export
+from pipeline.learning.model_io import ONNX_FILE, ExportedModel, load_export
 from pipeline.runtime.cli import run_stage
 from pipeline.runtime.config import build_settings
 from pipeline.runtime.csvfile import write_csv
@@ -81,8 +81,8 @@ def run(cfg: DictConfig) -> None:
     dataset_path, reports = Path(cfg.paths.dataset), Path(cfg.paths.reports.evaluate)
     seed = int(cfg.seed)
     with StageMonitor("evaluate") as monitor:
-        dataset = read_dataset(dataset_path)
-        export_path = Path(cfg.paths.model) / EXPORT_FILE
+        dataset = read_dataset(dataset_path, splits=tuple(SPLIT_NAMES))  # train frames are never used here
+        export_path = Path(cfg.paths.model) / ONNX_FILE  # what is deployed is what is scored
         export = load_export(export_path)
         check_compatible(export, dataset, export_path)
         results: dict[str, SplitResult] = {}
@@ -96,6 +96,7 @@ def run(cfg: DictConfig) -> None:
             raise NoUsableInputError(f"{dataset_path}: no val frames to evaluate on")
         reports.mkdir(parents=True, exist_ok=True)
         write_auc_csv(reports / "auc.csv", results, dataset)
+        write_auc_per_distance_csv(reports / "auc_per_distance.csv", results, dataset)
         plot_auc_heatmaps(reports / "auc_heatmap.png",
                           {SPLIT_NAMES[s]: r.cells.auc for s, r in results.items()},
                           dataset.meta.distances, dataset.meta.range_edges)
@@ -160,6 +161,20 @@ def write_auc_csv(path: Path, results: dict[str, SplitResult], dataset: Dataset)
     write_csv(path, ["split", "distance_index", "distance", "range", "auc", "n_pos", "n_neg"], rows)
 
 
+def write_auc_per_distance_csv(path: Path, results: dict[str, SplitResult], dataset: Dataset) -> None:
+    """One row per intermediary distance: each split's mean AUC over the ranges and its 95 % interval
+    (`auc_val`, `auc_val_low`, `auc_val_high`, ...), the table `dvc plots` draws per distance."""
+    header = ["distance_index", "distance_m"]
+    for split in results:
+        name = SPLIT_NAMES[split]
+        header += [f"auc_{name}", f"auc_{name}_low", f"auc_{name}_high"]
+    rows = [[p, f"{distance:.4f}", *(f"{value:.6f}" for result in results.values()
+                                     for value in (result.summary.per_distance[p],
+                                                   *result.summary.per_distance_ci[p]))]
+            for p, distance in enumerate(dataset.meta.distances)]
+    write_csv(path, header, rows)
+
+
 def write_roc(reports: Path, result: SplitResult, dataset: Dataset, roc_cells: list[tuple[int, int]]) -> None:
     """roc.png and roc.csv (fpr and one tpr_d<p>_r<r> column per cell, on a common FPR grid)."""
     shape = result.cells.auc.shape
@@ -185,7 +200,7 @@ def write_predictions(path: Path, result: SplitResult, dataset: Dataset, count: 
     """predictions.png for `count` val frames drawn at random (seeded), in frame order."""
     picks = np.sort(rng.choice(len(result.indices), size=min(count, len(result.indices)), replace=False))
     frames = result.indices[picks]
-    titles = [f"frame {i} ({dataset.meta.bag_names[dataset.bag_index[i]]})" for i in frames]
+    titles = [f"frame {dataset.rows[i]} ({dataset.meta.bag_names[dataset.bag_index[i]]})" for i in frames]
     plot_predictions(path, dataset.images[frames], result.probs[picks], dataset.labels[frames],
                      dataset.mask[frames], dataset.meta.distances, dataset.meta.range_edges, titles)
 
@@ -231,7 +246,7 @@ def evaluation_metrics(results: dict[str, SplitResult], dataset: Dataset, reps: 
             "nan_cell_list": [list(c) for c in result.cells.nan_cells],
         }
     metrics.update(distances=[float(d) for d in dataset.meta.distances], bootstrap=reps,
-                   inference="TorchScript export " + EXPORT_FILE, stage=monitor.summary())
+                   inference="ONNX export " + ONNX_FILE, stage=monitor.summary())
     return metrics
 
 

@@ -85,7 +85,8 @@ def run(cfg: DictConfig) -> None:
     preview: list[tuple[np.ndarray, np.ndarray, np.ndarray, str]] = []
     previews_per_bag = preview_counts(len(bags), stage.preview_frames)
     with StageMonitor("extract") as monitor, \
-            DatasetWriter(Path(cfg.paths.dataset), (height, width), positions, ranges) as writer, \
+            DatasetWriter(Path(cfg.paths.dataset), (height, width), positions, ranges,
+                          chunk_frames=stage.chunk_frames) as writer, \
             bar(len(bags), "extract", "bag") as progress:
         def write(line: str) -> None:
             progress.write(line, file=sys.stderr)

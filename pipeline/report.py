@@ -1,5 +1,6 @@
-"""The report stage: `paths.report.markdown` and `.latex` (reports/report.md, .tex) from the stage
-outputs in `paths.reports.<stage>`.
+"""The report stage: `paths.report.markdown`, `.latex` and `.html` (reports/report.md, .tex, .html) from
+the stage outputs in `paths.reports.<stage>`. The report opens with a one-page summary beside the
+baseline commit's figures (`report.baseline`); the parameters are its appendix.
 
 `python -m pipeline.report` builds the run report; `python -m pipeline.report compare` builds the
 comparison of all DVC experiments (`paths.report.compare_markdown`, `.compare_latex`).
@@ -17,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline.reporting import compare as comparison
 from pipeline.reporting.document import Document
+from pipeline.reporting.html import render_html
 from pipeline.reporting.inputs import RunOutputs
 from pipeline.reporting.latex import render_latex
 from pipeline.reporting.markdown import render_markdown
@@ -25,16 +27,16 @@ from pipeline.reporting.sections import (
     controller_section,
     dataset_section,
     evaluation_section,
-    identity_section,
-    monitoring_section,
     parameters_section,
     prototype_section,
     timings_section,
     training_section,
 )
+from pipeline.reporting.summary import Baseline, summary_section
 from pipeline.runtime import config
 from pipeline.runtime.atomic import atomic_write_text
 from pipeline.runtime.cli import run_stage
+from pipeline.runtime.errors import ConfigError, PipelineError
 
 
 def run(cfg: DictConfig) -> None:
@@ -42,7 +44,15 @@ def run(cfg: DictConfig) -> None:
     markdown = Path(paths.report.markdown)
     # The report links each stage's files relative to its own folder.
     outputs = RunOutputs(markdown.parent, {stage: Path(folder) for stage, folder in paths.reports.items()})
-    for path in write_document(build_report(cfg, outputs), markdown, Path(paths.report.latex)):
+    for key in ("latex", "html"):
+        if Path(paths.report[key]).parent != markdown.parent:
+            raise ConfigError(f"paths.report.{key} = {paths.report[key]!r}: must lie beside "
+                              f"paths.report.markdown ({markdown.parent}/), whose links to the stage files "
+                              "it shares")
+    baseline = find_baseline(config.PROJECT_ROOT) if config.require(cfg, "report.baseline") else Baseline(
+        missing="report.baseline is false")
+    document = build_report(cfg, outputs, baseline)
+    for path in write_document(document, markdown, Path(paths.report.latex), Path(paths.report.html)):
         print(f"wrote {path}")
 
 
@@ -53,19 +63,34 @@ def compare(cfg: DictConfig) -> None:
         print(f"wrote {path}")
 
 
-def build_report(cfg: DictConfig, outputs: RunOutputs) -> Document:
+def build_report(cfg: DictConfig, outputs: RunOutputs, baseline: Baseline) -> Document:
+    """The summary page (figures beside `baseline`'s, monitoring warnings), the details from a new page,
+    the parameters as the appendix."""
     monitoring = monitor_run(outputs, config.require(cfg, "report.checks"))
+    details = dataset_section(outputs)
+    details.new_page = True
     return Document(str(config.require(cfg, "report.title")), [
-        identity_section(run_identity(cfg)),
-        monitoring_section(monitoring),
-        parameters_section(cfg),
-        dataset_section(outputs),
+        summary_section(run_identity(cfg), outputs, baseline, monitoring),
+        details,
         training_section(outputs),
         evaluation_section(outputs),
         prototype_section(outputs),
         controller_section(outputs),
         timings_section(outputs),
+        parameters_section(cfg),
     ])
+
+
+def find_baseline(root: Path) -> Baseline:
+    """The baseline commit's figures from `dvc exp show`, or why there are none (no DVC repository,
+    no commit, outputs not in the cache)."""
+    try:
+        experiment = comparison.baseline_experiment(comparison.dvc_exp_show(root))
+    except PipelineError as exc:
+        return Baseline(missing=str(exc).splitlines()[0])
+    if experiment is None:
+        return Baseline(missing="`dvc exp show` lists no commit with data")
+    return Baseline.of(experiment)
 
 
 def run_identity(cfg: DictConfig) -> list[tuple[str, str]]:
@@ -99,12 +124,16 @@ def git_head(root: Path) -> tuple[str, str]:
     return revision, commit_date
 
 
-def write_document(document: Document, markdown: Path, latex: Path) -> list[Path]:
-    """The document as Markdown and as LaTeX, each file replaced atomically."""
-    for path, text in ((markdown, render_markdown(document)), (latex, render_latex(document))):
+def write_document(document: Document, markdown: Path, latex: Path, html: Path | None = None) -> list[Path]:
+    """The document as Markdown, LaTeX and (given `html`) HTML, each file replaced atomically; the HTML
+    page inlines the figures it finds beside itself."""
+    renderings = [(markdown, render_markdown(document)), (latex, render_latex(document))]
+    if html is not None:
+        renderings.append((html, render_html(document, html.parent)))
+    for path, text in renderings:
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(path, text)
-    return [markdown, latex]
+    return [path for path, _ in renderings]
 
 
 def main(argv: Sequence[str]) -> None:

@@ -1,8 +1,11 @@
-"""Stage `train`: the dataset's train split -> the model file and its TorchScript export in `paths.model`,
-loss curves and metrics in `paths.reports.train` (thesis 4.3, 4.4.2). Selection uses the val split only."""
+"""Stage `train`: the dataset's train split -> the model file and its exports (`model.onnx`, `model.ts`) in
+`paths.model`, loss curves and metrics in `paths.reports.train` (thesis 4.3, 4.4.2). Selection uses the val
+split only. Train and val frames are held in memory up to `train.max_dataset_mib`; a larger dataset streams
+its train split from the file (`train.stream`, `pipeline.learning.streaming`)."""
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,13 +16,30 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from omegaconf import DictConfig
 
-from pipeline.dataset.schema import DatasetMeta, read_dataset
-from pipeline.learning.frames import Frames, channel_stats, check_fits_in_memory
+from pipeline.dataset.schema import DatasetMeta, DatasetReader
+from pipeline.learning.frames import STREAM_MODES, BatchSource, Frames, training_data
 from pipeline.learning.losses import LOSSES
 from pipeline.learning.lr_range import LRRange, lr_range_test
-from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, TrainedModel, export_torchscript, save_model
+from pipeline.learning.model_io import (
+    EXPORT_FILE,
+    MODEL_FILE,
+    ONNX_FILE,
+    TrainedModel,
+    export_onnx,
+    export_torchscript,
+    save_model,
+)
 from pipeline.learning.models import build_model
-from pipeline.learning.training import SCHEDULES, SELECTIONS, EpochRecord, FitResult, FitSettings, fit
+from pipeline.learning.training import (
+    PRECISIONS,
+    SCHEDULES,
+    SELECTIONS,
+    EpochRecord,
+    FitResult,
+    FitSettings,
+    autocast_dtype,
+    fit,
+)
 from pipeline.runtime.atomic import save_figure
 from pipeline.runtime.cli import run_stage
 from pipeline.runtime.config import build_settings, container
@@ -56,6 +76,8 @@ class TrainSettings(FitSettings):
     device: str
     threads: int
     max_dataset_mib: float
+    stream: str                 # auto | always | never: stream the train split from the file (frames.streams)
+    shuffle_buffer_chunks: int
     lr_range_test: bool
     lr_range: LRRangeSettings
 
@@ -67,7 +89,11 @@ def train_settings(tcfg: DictConfig) -> TrainSettings:
                               ("lr_schedule", settings.lr_schedule, SCHEDULES)):
         if value not in known:
             raise ConfigError(f"train.{key}={value!r}; expected one of {known}")
-    for key in ("batch_size", "epochs", "steps_per_epoch", "eval_batch_size"):
+    if settings.precision not in PRECISIONS:
+        raise ConfigError(f"train.precision={settings.precision!r}; expected one of {PRECISIONS}")
+    if settings.stream not in STREAM_MODES:
+        raise ConfigError(f"train.stream={settings.stream!r}; expected one of {STREAM_MODES}")
+    for key in ("batch_size", "epochs", "steps_per_epoch", "eval_batch_size", "shuffle_buffer_chunks"):
         if getattr(settings, key) < 1:
             raise ConfigError(f"train.{key} must be >= 1, got {getattr(settings, key)}")
     return settings
@@ -81,27 +107,29 @@ def run(cfg: DictConfig) -> None:
         torch.backends.cudnn.benchmark, torch.backends.cudnn.deterministic = False, True
     dataset_path, model_dir = Path(cfg.paths.dataset), Path(cfg.paths.model)
     reports = Path(cfg.paths.reports.train)
-    with StageMonitor("train") as monitor:
-        check_fits_in_memory(dataset_path, settings.max_dataset_mib)
-        dataset = read_dataset(dataset_path)
+    with StageMonitor("train") as monitor, DatasetReader(dataset_path) as reader:
+        dataset = reader.index  # attributes and small fields; frames are read as training needs them
         train_np, val_np = dataset.split_indices("train"), dataset.split_indices("val")
         if len(train_np) == 0 or len(val_np) == 0:
             raise NoUsableInputError(f"{dataset_path}: {len(train_np)} train and {len(val_np)} val frames; "
                                      "training needs both splits")
-        frames = Frames.from_dataset(dataset, device)
-        train_idx, val_idx = (torch.from_numpy(i).to(device) for i in (train_np, val_np))
-        mean, std = channel_stats(frames.images, train_idx)
+        data = training_data(reader, dataset.rows[train_np], dataset.rows[val_np], settings.batch_size,
+                             settings.stream, settings.max_dataset_mib, settings.shuffle_buffer_chunks,
+                             device, notify=lambda line: print(line, file=sys.stderr))
+        mean, std = data.mean, data.std
         model_cfg = container(cfg.model)
-        image_size = frames.frame_shape[:2]
+        image_size = reader.frame_shape[:2]
         network = (int(cfg.seed), model_cfg, dataset.meta, image_size, mean, std, device)
         lr_range = None
         if settings.lr_range_test:
             sweep = settings.lr_range
-            lr_range = lr_range_test(*seeded_network(*network), frames, train_idx, settings,
+            probe, probe_generator = seeded_network(*network)
+            lr_range = lr_range_test(probe, probe_generator, data.batches(probe_generator), settings,
                                      sweep.min_lr, sweep.max_lr, sweep.steps)
             write_lr_range(reports, lr_range)
         net, generator = seeded_network(*network)
-        result = train_with_progress(net, frames, train_idx, val_idx, settings, generator)
+        result = train_with_progress(net, data.batches(generator), data.val, data.val_idx, settings,
+                                     generator)
         net.load_state_dict(result.best_state)
         model = TrainedModel(
             net=net.eval(), model_config=model_cfg, image_size=image_size, mean=mean, std=std,
@@ -110,10 +138,12 @@ def run(cfg: DictConfig) -> None:
                   "dataset_params_hash": dataset.meta.params_hash, "seed": int(cfg.seed)},
         )
         save_model(model_dir / MODEL_FILE, model)
-        export_torchscript(model_dir / EXPORT_FILE, model)
+        export_onnx(model_dir / ONNX_FILE, model)  # the deployment export
+        export_torchscript(model_dir / EXPORT_FILE, model)  # for one more release (docs/model-export.md)
         write_history(reports, result.history, result.best_epoch, settings.loss)
         monitor.record(result.frames_trained, "frames")
     metrics = training_metrics(result, settings, device, len(train_np), len(val_np), lr_range, monitor)
+    metrics["streamed"] = data.streamed
     write_json(reports / "metrics.json", metrics)
 
 
@@ -129,14 +159,14 @@ def seeded_network(seed: int, model_cfg: dict[str, Any], meta: DatasetMeta, imag
     return net, torch.Generator(device).manual_seed(seed)
 
 
-def train_with_progress(net: torch.nn.Module, frames: Frames, train_idx: torch.Tensor, val_idx: torch.Tensor,
+def train_with_progress(net: torch.nn.Module, batches: BatchSource, val: Frames, val_idx: torch.Tensor,
                         settings: FitSettings, generator: torch.Generator) -> FitResult:
     """`fit` behind a progress bar counting frames (rate and ETA), with the losses of the last epoch."""
     with bar(settings.epochs * settings.steps_per_epoch * settings.batch_size, "train", "frame") as progress:
         def show(record: EpochRecord) -> None:
             progress.set_postfix(epoch=record.epoch, train=f"{record.train_loss:.4f}",
                                  val=f"{record.val_loss:.4f}")
-        return fit(net, frames, train_idx, val_idx, settings, generator, on_step=progress.update,
+        return fit(net, batches, val, val_idx, settings, generator, on_step=progress.update,
                    on_epoch=show)
 
 
@@ -202,6 +232,7 @@ def training_metrics(result: FitResult, settings: FitSettings, device: torch.dev
         "train_frames": n_train,
         "val_frames": n_val,
         "device": device.type,
+        "precision": "fp32" if autocast_dtype(settings.precision, device) is None else "bf16",
         "samples_per_s": round(result.frames_trained / max(result.train_seconds, 1e-9), 1),
         "stage": monitor.summary(),
     }

@@ -2,7 +2,8 @@
 # The test command: set-up, lint (ruff, import layers, mypy), then the whole suite (unit + DVC integration).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+# With Ray, so tests/test_ray_executor.py runs the executor on a real local Ray.
+EXTRAS="${EXTRAS:-dev,ray}" bash scripts/setup.sh
 .venv/bin/ruff check .
 # The layer rules of pyproject.toml's [tool.importlinter] (sim standalone, stages on top, runtime below).
 .venv/bin/lint-imports

@@ -37,7 +37,29 @@ with quiet_fds():
 p = pybullet
 
 
+IDLE_CLIENTS = 4  # DIRECT clients kept per process for reuse; more released at once are disconnected
+_idle: list[tuple[int, int]] = []  # (process id, client): reset, waiting for the next `connect`
+
+
 def connect(gui: bool = False) -> int:
-    """A new physics client (DIRECT, or GUI for watching); its id must be passed to every call."""
+    """A physics client (DIRECT, or GUI for watching); its id must be passed to every call. A DIRECT
+    client `release`d earlier by this process is reused: a connection costs 25 ms, a reset 1 ms."""
+    if not gui:
+        pid = os.getpid()
+        while _idle:
+            owner, client = _idle.pop()
+            if owner == pid and p.isConnected(physicsClientId=client):  # a forked child makes its own
+                return client
     with quiet_fds((1,)):
         return p.connect(p.GUI if gui else p.DIRECT)
+
+
+def release(client: int) -> None:
+    """Done with a client from `connect`: a DIRECT one is emptied (`resetSimulation`: bodies, shapes and
+    textures go, ids count from 0 again) and kept for the next `connect`; a GUI one is disconnected."""
+    info = p.getConnectionInfo(physicsClientId=client)
+    if info["isConnected"] and info["connectionMethod"] == p.DIRECT and len(_idle) < IDLE_CLIENTS:
+        p.resetSimulation(physicsClientId=client)
+        _idle.append((os.getpid(), client))
+    else:
+        p.disconnect(physicsClientId=client)

@@ -94,19 +94,25 @@ def passage_length(p_g: float, l0: float, passage_width: float) -> float:
     return min(p_g + passage_width / 2, l0 - L0_TOLERANCE)
 
 
-def find_goal(
-    l0: float, x: np.ndarray, y: np.ndarray, distance: float, safe_d: float, passage_width: float
-) -> Goal | None:
-    """Conditions (1)-(3) on one scan: a goal P_g = L_0 - safe_d with P_s = P_g - D ahead, or None."""
+def axis_goal(l0: float, distance: float, safe_d: float) -> Goal | None:
+    """Conditions (1)-(2), on L_0 alone: a goal P_g = L_0 - safe_d with P_s = P_g - D ahead, or None."""
     if not math.isfinite(l0):
         return None  # no return on L_0: nothing to record towards
     p_s = l0 - safe_d - distance  # condition (1): P_s > 0
     p_g = l0 - safe_d  # condition (2): P_g + safe_d > D
     if p_s <= 0.0 or p_g + safe_d <= distance:
         return None
-    if not safe_passage(x, y, passage_width, passage_length(p_g, l0, passage_width)):
-        return None
     return Goal(start=p_s, goal=p_g)
+
+
+def find_goal(
+    l0: float, x: np.ndarray, y: np.ndarray, distance: float, safe_d: float, passage_width: float
+) -> Goal | None:
+    """Conditions (1)-(3) on one scan: `axis_goal` where its corridor is free, or None."""
+    goal = axis_goal(l0, distance, safe_d)
+    if goal is None or not safe_passage(x, y, passage_width, passage_length(goal.goal, l0, passage_width)):
+        return None
+    return goal
 
 
 def theta_alt(theta: float) -> float:

@@ -1,4 +1,4 @@
-"""Head camera (TinyRenderer RGB) and base laser (one rayTestBatch per scan), both posed from the base."""
+"""Head camera (TinyRenderer RGB) and base laser (one rayTestBatch per scan, or for the beams read alone)."""
 
 from __future__ import annotations
 
@@ -51,18 +51,27 @@ class Laser:
         self.angle_increment = math.radians(params.fov_deg) / (params.beams - 1)
         self.angles = self.angle_min + np.arange(params.beams) * self.angle_increment
 
-    def scan(self, pose: Pose2D, rng: np.random.Generator) -> np.ndarray:
-        """float32 ranges from `pose`; inf where a beam has no return within range_max."""
+    def noise(self, rng: np.random.Generator) -> np.ndarray:
+        """One scan's range noise (m), every beam's: drawn whatever is cast, so the stream is the same."""
+        return rng.standard_normal(self.params.beams) * self.params.noise_std
+
+    def cast(self, pose: Pose2D, noise: np.ndarray, beams: np.ndarray | None = None) -> np.ndarray:
+        """float32 ranges of `beams` (all by default) from `pose` with `noise` (`noise()`'s draw) added;
+        inf where a beam has no return within range_max. A beam cast alone gives the same range as in
+        the whole scan: Bullet tests each ray on its own, and every number here is computed elementwise
+        on the same values."""
         lp = self.params
         world_angles = self.angles + lp.mount_yaw + pose.yaw
-        dirs = np.stack([np.cos(world_angles), np.sin(world_angles), np.zeros_like(world_angles)], 1)
+        c, s = np.cos(world_angles), np.sin(world_angles)  # all beams: the same values however many are cast
+        if beams is not None:
+            c, s, noise = c[beams], s[beams], noise[beams]
+        dirs = np.stack([c, s, np.zeros_like(c)], 1)
         origin = np.array([pose.x, pose.y, lp.height_m])
         hits = p.rayTestBatch(origin + lp.range_min * dirs, origin + lp.range_max * dirs,
                               physicsClientId=self.client)
         body_ids, _, fractions, _, _ = zip(*hits, strict=True)  # transposed in C: 4x faster than a loop
-        body = np.array(body_ids, dtype=np.int64)
         fraction = np.array(fractions, dtype=np.float64)
         ranges = lp.range_min + fraction * (lp.range_max - lp.range_min)
-        noise = rng.standard_normal(lp.beams) * lp.noise_std  # drawn always: stream independent of hits
-        ranges = np.where(body >= 0, np.clip(ranges + noise, lp.range_min, lp.range_max), np.inf)
-        return ranges.astype(np.float32)
+        # min(max()) is np.clip's result (no NaN here) at a third of its overhead
+        ranges = np.minimum(np.maximum(ranges + noise, lp.range_min), lp.range_max)
+        return np.where(np.array(body_ids) >= 0, ranges, np.inf).astype(np.float32)

@@ -1,10 +1,17 @@
-"""`Simulator`: one PyBullet client with a seeded world, the robot and its sensors, on a simulated clock."""
+"""`Simulator`: one PyBullet client with a seeded world, the robot and its sensors, on a simulated clock.
+
+The simulator times its own renders and full scans (`sensor_times`): the cost of the frames a job
+recorded, the yardstick of the acquire stage's frame rate, at no extra sensor call.
+"""
 
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
+
 import numpy as np
 
-from sim.bullet import connect, p
+from sim.bullet import connect, release
 from sim.obstacles import ObstacleSpec
 from sim.params import RobotParams, WorldSpec
 from sim.robot import Robot
@@ -15,6 +22,62 @@ from sim.world import World, build_world
 STAMP_BASE = 1.7e9  # seconds: bag stamps look like real (2023) times
 STAMP_PER_SEED = 3600.0  # each world seed starts an hour later, so bags from different worlds never overlap
 START_CLEARANCE = 0.3  # m kept around the random start pose
+
+
+@dataclass
+class SensorTimes:
+    """Seconds spent in the camera renders and the full laser scans made so far, and how many."""
+
+    render_s: float = 0.0
+    renders: int = 0
+    scan_s: float = 0.0
+    scans: int = 0
+
+    def means(self) -> tuple[float, float] | None:
+        """(render, scan) seconds of one call; None until both were made."""
+        if not self.renders or not self.scans:
+            return None
+        return self.render_s / self.renders, self.scan_s / self.scans
+
+
+class PendingScan:
+    """The laser scan of one instant (the pose and stamp of when it was made), cast only as far as it is
+    read: `beam(i)` casts beam i alone, `data()` the whole scan, once. Its noise is drawn when it is made,
+    so the laser's random stream is the same whether it is cast in full, in part or not at all."""
+
+    def __init__(self, sim: Simulator) -> None:
+        self._sim = sim
+        self._pose, self._stamp = sim.robot.pose, sim.stamp
+        self._noise = sim._laser.noise(sim._laser_rng)
+        self._data: LaserScanData | None = None
+
+    @property
+    def cast(self) -> bool:
+        """Whether the whole scan was cast."""
+        return self._data is not None
+
+    def beam(self, index: int) -> float:
+        """Beam `index`'s range (inf: no return), as `data().ranges[index]` holds it."""
+        if self._data is not None:
+            return float(self._data.ranges[index])
+        return float(self._sim._laser.cast(self._pose, self._noise, np.array([index]))[0])
+
+    def ranges(self) -> np.ndarray:
+        """`data().ranges`."""
+        return self.data().ranges
+
+    def data(self) -> LaserScanData:
+        """The whole scan (timed into the simulator's `sensor_times`)."""
+        if self._data is None:
+            start = time.perf_counter()
+            laser, lp = self._sim._laser, self._sim.params.laser
+            ranges = laser.cast(self._pose, self._noise)
+            self._data = LaserScanData(self._stamp, laser.angle_min, laser.angle_increment, lp.range_min,
+                                       lp.range_max, ranges)
+            times = self._sim.sensor_times
+            times.scan_s += time.perf_counter() - start
+            times.scans += 1
+        return self._data
 
 
 class Simulator:
@@ -38,6 +101,7 @@ class Simulator:
         self._camera = Camera(self.client, robot.camera, self.world.light)
         self._laser = Laser(self.client, robot.laser)
         self._camera_rng, self._laser_rng = camera_rng, laser_rng
+        self.sensor_times = SensorTimes()
         self.time = 0.0
         if stamp_base is None:
             stamp_base = STAMP_BASE + STAMP_PER_SEED * (world.seed % 100000)
@@ -58,13 +122,31 @@ class Simulator:
         return blocked
 
     def camera(self) -> CameraFrame:
-        return CameraFrame(self.stamp, self._camera.capture(self.robot.pose, self._camera_rng))
+        start = time.perf_counter()
+        frame = CameraFrame(self.stamp, self._camera.capture(self.robot.pose, self._camera_rng))
+        self.sensor_times.render_s += time.perf_counter() - start
+        self.sensor_times.renders += 1
+        return frame
 
     def scan(self) -> LaserScanData:
-        lp = self.params.laser
-        ranges = self._laser.scan(self.robot.pose, self._laser_rng)
-        return LaserScanData(self.stamp, self._laser.angle_min, self._laser.angle_increment,
-                             lp.range_min, lp.range_max, ranges)
+        return self.pending_scan().data()
+
+    def pending_scan(self) -> PendingScan:
+        """This instant's scan, cast only as far as it is read (`PendingScan`); the laser's stream moves
+        on by one scan either way, as with `scan()`."""
+        return PendingScan(self)
+
+    def scan_aside(self, rng: np.random.Generator) -> LaserScanData:
+        """This instant's scan with its noise drawn from `rng`: for a recorder, so the laser's own stream,
+        and every scan a run uses, stays as it would be without it."""
+        laser, lp = self._laser, self.params.laser
+        ranges = laser.cast(self.robot.pose, laser.noise(rng))
+        return LaserScanData(self.stamp, laser.angle_min, laser.angle_increment, lp.range_min, lp.range_max,
+                             ranges)
+
+    def laser_angles(self) -> np.ndarray:
+        """Beam angles in the laser frame, as every scan's `LaserScanData.angles()` gives them."""
+        return self._laser.angle_min + np.arange(self.params.laser.beams) * self._laser.angle_increment
 
     def odometry(self) -> OdometryData:
         """The drifting wheel-odometry estimate, in the odom frame (origin = start pose)."""
@@ -76,7 +158,7 @@ class Simulator:
 
     def close(self) -> None:
         if self.client >= 0:
-            p.disconnect(physicsClientId=self.client)
+            release(self.client)
             self.client = -1
 
     def __enter__(self) -> Simulator:

@@ -29,7 +29,7 @@ DEFAULT_BAGS = tuple(SyntheticBag(family, split, f"{family}/world-{world}") for 
 
 def write_synthetic_dataset(path: Path, frames: int = 600, height: int = 32, width: int = 40,
                             positions: int = 6, ranges: int = 3, seed: int = 0,
-                            bags: Sequence[SyntheticBag] = DEFAULT_BAGS) -> Path:
+                            bags: Sequence[SyntheticBag] = DEFAULT_BAGS, chunk_frames: int = 256) -> Path:
     """Write `frames` frames over `bags`, in equal runs of frames (default: 4 train, 1 val, 1 test).
 
     A frame holds at most one obstacle at distance index k0 in range r: labels (k, r) are 1 for k >= k0
@@ -65,5 +65,5 @@ def write_synthetic_dataset(path: Path, frames: int = 600, height: int = 32, wid
     )
     stamp = np.arange(frames, dtype=np.float64) * 0.1
     write_dataset(Path(path), np.clip(images, 0, 255).astype(np.uint8), labels, mask, bag_index, stamp,
-                  np.zeros((frames, 3)), meta)
+                  np.zeros((frames, 3)), meta, chunk_frames=chunk_frames)
     return Path(path)

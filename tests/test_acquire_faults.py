@@ -58,9 +58,9 @@ def _command(cwd: Path, overrides: list[str]) -> subprocess.Popen[str]:
 
 
 def _message_lines(stderr: str) -> list[str]:
-    """stderr without the progress bar's lines."""
+    """stderr without the progress bar's lines (its rate reads "bag/s", or "s/bag" below one bag a second)."""
     lines = [line.strip() for line in stderr.replace("\r", "\n").splitlines()]
-    return [line for line in lines if line and "bag/s" not in line and "?bag" not in line]
+    return [line for line in lines if line and not any(unit in line for unit in ("bag/s", "s/bag", "?bag"))]
 
 
 @pytest.fixture(scope="module")

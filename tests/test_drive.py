@@ -11,6 +11,7 @@ import json
 import math
 from pathlib import Path
 
+import av
 import numpy as np
 import pytest
 import torch
@@ -20,7 +21,7 @@ from pipeline import drive
 from pipeline.driving import prototype
 from pipeline.driving.video import heatmap
 from pipeline.labelling.oracle import laser_grid
-from pipeline.learning.model_io import TrainedModel, export_torchscript, load_export
+from pipeline.learning.model_io import TrainedModel, export_onnx, load_export
 from pipeline.learning.models import build_model
 from pipeline.runtime import config
 from pipeline.runtime.errors import ConfigError
@@ -59,8 +60,8 @@ def export_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     net = build_model(cfg, 16, 5, (64, 80), [120.0] * 3, [60.0] * 3)
     model = TrainedModel(net=net.eval(), model_config=cfg, image_size=(64, 80), mean=[120.0] * 3,
                          std=[60.0] * 3, distances=GRID.distances, range_edges=GRID.range_edges)
-    path = tmp_path_factory.mktemp("model") / "model.ts"
-    export_torchscript(path, model)
+    path = tmp_path_factory.mktemp("model") / "model.onnx"
+    export_onnx(path, model)
     return path
 
 
@@ -131,6 +132,7 @@ def stage_cfg(stage_paths: list[str], tmp_path: Path, export_path: Path, workers
     return config.compose([
         *stage_paths, f"paths.model={export_path.parent}",
         "drive.loops.validation=1", "drive.loops.test=1", "drive.loops.small=1", "drive.loops.blind=1",
+        "drive.oracle_loops.validation=1", "drive.oracle_loops.test=1", "drive.oracle_loops.small=1",
         "drive.families=[sparse]",
         "drive.validation_families=[dense]",
         "loop.timeout_s=12", f"drive.workers={workers}", "drive.video.frames=20",
@@ -177,8 +179,11 @@ def test_stage_writes_its_outputs_the_same_for_any_worker_count(tmp_path: Path, 
     assert set(outputs[1][2]) == {"unknown_obstacles", "empty_areas", "correct_distances", "correct_ranges"}
     assert metrics["prototype_total"] == 4
     assert outputs[1] == outputs[2]
-    for video in ("drive.mp4", "bag_predictions.mp4"):
-        assert (out / video).stat().st_size > 1000
+    for video, frames in (("drive.mp4", 20), ("bag_predictions.mp4", 10)):
+        with av.open(str(out / video)) as container:  # H.264, the codec browsers play
+            stream = container.streams.video[0]
+            assert stream.codec_context.name == "h264", video
+            assert sum(1 for _ in container.decode(stream)) == frames, video
 
 
 def test_the_oracle_alone_drives_without_a_model_or_bags(tmp_path: Path, stage_paths: list[str]) -> None:
@@ -186,7 +191,8 @@ def test_the_oracle_alone_drives_without_a_model_or_bags(tmp_path: Path, stage_p
     out.mkdir(parents=True)
     overrides = [*stage_paths, f"paths.model={tmp_path / 'no-model'}", "drive.arms=[oracle]",
                  "drive.loops.validation=0", "drive.loops.test=1",
-                 "drive.loops.small=0", "drive.loops.blind=0",
+                 "drive.loops.small=0", "drive.loops.blind=0", "drive.oracle_loops.validation=0",
+                 "drive.oracle_loops.test=1", "drive.oracle_loops.small=0",
                  "drive.families=[sparse]", "loop.timeout_s=12", "drive.workers=1"]
     drive.run(config.compose(overrides))
     metrics = json.loads((out / "metrics.json").read_text())
@@ -202,7 +208,9 @@ def test_an_oracle_run_refuses_a_folder_with_a_camera_runs_video_and_keeps_it(
     (out / "drive.mp4").write_bytes(b"an earlier run's")
     cfg = config.compose([*stage_paths, f"paths.model={tmp_path / 'no-model'}", "drive.arms=[oracle]",
                           "drive.loops.validation=0", "drive.loops.test=1", "drive.loops.small=0",
-                          "drive.loops.blind=0", "drive.families=[sparse]"])
+                          "drive.loops.blind=0", "drive.oracle_loops.validation=0",
+                          "drive.oracle_loops.test=1", "drive.oracle_loops.small=0",
+                          "drive.families=[sparse]"])
     with pytest.raises(ConfigError, match=r"drive\.mp4"):
         drive.run(cfg)
     assert (out / "drive.mp4").read_bytes() == b"an earlier run's"

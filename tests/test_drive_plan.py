@@ -23,7 +23,8 @@ from sim.rollout.scenarios import bounding_circle
 from sim.simulator import Simulator
 from sim.types import Pose2D
 
-SMALL = ["drive.loops.validation=2", "drive.loops.test=3", "drive.loops.small=2", "drive.loops.blind=1"]
+SMALL = ["drive.loops.validation=2", "drive.loops.test=3", "drive.loops.small=2", "drive.loops.blind=1",
+         "drive.oracle_loops.validation=1", "drive.oracle_loops.test=2", "drive.oracle_loops.small=2"]
 SETTINGS = FailureSettings(head_on_deg=30.0, near_m=1.0, free_below=0.5, stuck_window_s=20.0,
                            stuck_progress_m=0.5)
 GRID = LabelGrid.from_settings(3.0, 16, "linear", math.radians(58.0), 5, 1.0)  # rows 0.2 m apart
@@ -33,15 +34,20 @@ def episodes(jobs: list[drive.EpisodeJob | drive.PrototypeJob]) -> list[drive.Ep
     return [job for job in jobs if isinstance(job, drive.EpisodeJob)]
 
 
-def test_plan_drives_both_sets_with_camera_and_oracle_and_blind_on_the_first_test_loops() -> None:
+def test_plan_drives_every_set_with_camera_and_the_oracle_and_blind_on_the_first_loops() -> None:
     jobs = drive.plan(compose(SMALL))
     assert jobs == drive.plan(compose(SMALL))  # the order is the results' order: it must not move
     runs = episodes(jobs)
     counts = {(loops, arm): sum((j.loops, j.arm) == (loops, arm) for j in runs)
               for loops in drive.SETS for arm in drive.ARMS}
-    assert counts == {("val", "camera"): 6, ("val", "oracle"): 6, ("val", "blind"): 0,
-                      ("test", "camera"): 9, ("test", "oracle"): 9, ("test", "blind"): 3,
+    assert counts == {("val", "camera"): 6, ("val", "oracle"): 3, ("val", "blind"): 0,
+                      ("test", "camera"): 9, ("test", "oracle"): 6, ("test", "blind"): 3,
                       ("small", "camera"): 6, ("small", "oracle"): 6, ("small", "blind"): 0}
+    # the oracle's loops are the camera's first ones, seed for seed: the two arms compare loop by loop
+    camera = {(j.loops, j.family, j.index): j.seed for j in runs if j.arm == "camera"}
+    for job in (j for j in runs if j.arm == "oracle"):
+        assert camera[(job.loops, job.family, job.index)] == job.seed
+    assert {j.index for j in runs if (j.arm, j.loops) == ("oracle", "test")} == {0, 1}
     assert {j.family for j in runs if j.loops == "val"} == {"sparse", "dense", "novel"}
     assert {j.family for j in runs if j.loops == "test"} == {"sparse", "dense", "unknown"}
     assert {j.family for j in runs if j.loops == "small"} == {"sparse", "dense", "unknown"}
@@ -55,10 +61,15 @@ def test_plan_drives_both_sets_with_camera_and_oracle_and_blind_on_the_first_tes
     assert (shown.loops, shown.arm, shown.family, shown.index) == ("test", "camera", "dense", 0)
 
 
+def test_the_oracle_drives_at_most_the_sets_own_loops() -> None:
+    runs = episodes(drive.plan(compose([*SMALL, "drive.oracle_loops.small=5"])))
+    assert sum((j.loops, j.arm) == ("small", "oracle") for j in runs) == 2 * 3  # drive.loops.small=2
+
+
 def test_an_oracle_only_plan_needs_no_model() -> None:
     jobs = drive.plan(compose([*SMALL, "drive.arms=[oracle]"]))
     assert all(isinstance(j, drive.EpisodeJob) and j.arm == "oracle" and not j.record for j in jobs)
-    assert len(jobs) == 6 + 9 + 6
+    assert len(jobs) == 3 + 6 + 6
 
 
 def test_small_obstacle_loops_hold_only_posts_and_low_obstacles_and_test_loops_none() -> None:

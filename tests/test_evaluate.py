@@ -153,3 +153,18 @@ def test_evaluate_writes_per_cell_csv_roc_and_figures(evaluated: Path) -> None:
     assert header.startswith("fpr,tpr_d")
     for name in ("auc_heatmap.png", "roc.png", "predictions.png"):
         assert (evaluated / name).stat().st_size > 1000
+
+
+def test_auc_per_distance_csv_is_each_splits_distance_rows_with_intervals(evaluated: Path) -> None:
+    """The table `dvc plots` draws per distance: the metrics' per-distance means, one row per distance."""
+    metrics = json.loads((evaluated / "metrics.json").read_text())
+    with open(evaluated / "auc_per_distance.csv", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert [float(row["distance_m"]) for row in rows] == pytest.approx(metrics["distances"], abs=1e-4)
+    for split in ("val", "test_unknown"):
+        means = [float(row[f"auc_{split}"]) for row in rows]
+        assert means == pytest.approx(metrics[split]["auc_per_distance"], abs=1e-6)
+        intervals = [bound for row in rows for bound in (float(row[f"auc_{split}_low"]),
+                                                          float(row[f"auc_{split}_high"]))]
+        expected = [bound for interval in metrics[split]["auc_per_distance_ci95"] for bound in interval]
+        assert intervals == pytest.approx(expected, abs=1e-6)

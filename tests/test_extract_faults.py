@@ -96,7 +96,7 @@ def test_a_disk_filling_up_between_bags_is_an_oserror_naming_the_dataset(
     """More frames than one flush: the write fails inside `append`, long before `finish`."""
     dataset = small_disk(2 * 1024) / "data/dataset.h5"
     frames = DatasetWriter.FLUSH_FRAMES
-    writer = DatasetWriter(dataset, (64, 80), 2, 1)
+    writer = DatasetWriter(dataset, (64, 80), 2, 1, chunk_frames=256)
     with pytest.raises(OSError, match="No space left") as raised, writer:
         writer.append(np.zeros((frames, 64, 80, 3), np.uint8), np.zeros((frames, 2, 1), np.uint8),
                       np.ones((frames, 2, 1), bool), np.zeros(frames, np.int32),
@@ -205,7 +205,8 @@ def test_an_extract_beside_a_live_writer_keeps_that_writer_s_file(tmp_path: Path
     dataset = tmp_path / "data/dataset.h5"
     assert extract(tmp_path, bags).returncode == 0
     reference = read_dataset(dataset)
-    with DatasetWriter(dataset, (64, 80), reference.meta.positions, reference.meta.ranges) as writer:
+    with DatasetWriter(dataset, (64, 80), reference.meta.positions, reference.meta.ranges,
+                       chunk_frames=256) as writer:
         writer.append(reference.images[:3], reference.labels[:3], reference.mask[:3],
                       np.zeros(3, np.int32), reference.stamp[:3], reference.pose[:3])
         live = temp_files(dataset.parent)

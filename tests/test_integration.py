@@ -155,8 +155,26 @@ def test_dvc_sees_the_experiment_metrics(tiny_run: TinyRun) -> None:
 def test_dvc_plots_show_draws_the_named_plots(tiny_run: TinyRun) -> None:
     shown = json.loads(_run(["dvc", "plots", "show", "--json"], tiny_run.repo, _env()).stdout)
     errors = {error["name"]: error["type"] for error in shown.get("errors") or []}
-    assert shown["data"]["loss"] and "loss" not in errors, errors
+    for plot in ("loss", "auc_per_distance"):
+        assert shown["data"][plot] and plot not in errors, errors
     assert set(errors.values()) <= {"FieldNotFoundError"}, errors  # tiny's roc.csv lacks one-class cells
+    # the HTML page DVC writes, and the same plots of the experiment by its name (README cookbook)
+    _run(["dvc", "plots", "show", "-o", "dvc_plots"], tiny_run.repo, _env())
+    assert (tiny_run.repo / "dvc_plots" / "index.html").stat().st_size > 0
+    diff = json.loads(_run(["dvc", "plots", "diff", "tiny", "--json"], tiny_run.repo, _env()).stdout)
+    revisions = {rev for entry in diff["data"]["auc_per_distance"] for rev in entry.get("revisions", [])}
+    assert "tiny" in revisions, revisions
+
+
+def test_report_stage_wrote_the_summary_and_the_html_page(tiny_run: TinyRun) -> None:
+    reports = tiny_run.repo / "reports"
+    md = (reports / "report.md").read_text()
+    assert md.index("\n## Summary\n") < md.index("\n## Dataset\n") < md.index("\n## Appendix: parameters\n")
+    # `dvc exp show` ran inside `dvc exp run`: the scratch commit's outputs are in no cache, which it says
+    assert "dvc exp show --json` failed" not in md
+    assert "No baseline figures:" in md
+    html = (reports / "report.html").read_text()
+    assert html.count("<img src=\"data:image/png;base64,") >= 5 and "<script" not in html
 
 
 def test_repro_after_the_run_is_up_to_date(tiny_run: TinyRun) -> None:

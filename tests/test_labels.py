@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.bags.reader import read_bag
+from pipeline.bags.reader import BagContents, read_bag
 from pipeline.extraction.labelling import label_bag
 from pipeline.extraction.settings import ExtractSettings
 from pipeline.labelling.labels import (
@@ -140,3 +140,99 @@ def test_labels_and_mask_of_a_bag_equal_the_hand_computation(make_bag: Callable[
     np.testing.assert_array_equal(labelled.labels[row_of[15], :, 0], [0, 0, 1])  # j = 35: wall at 0.26 m
     np.testing.assert_array_equal(labelled.mask[row_of[0], :, 0], [True, False, True])  # j = 10 missing
     np.testing.assert_array_equal(labelled.mask[row_of[35], :, 0], [True, False, False])  # past the end
+
+
+def reference_labels(contents: BagContents, settings: ExtractSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Labels and mask of every camera frame kept, one frame, distance and beam at a time in plain Python:
+    the slow definition (thesis 4.2, eq. 9, REP 117 readings) the vectorized extraction must equal."""
+    scans, odom, camera = contents.scans, contents.odometry, contents.camera
+    assert camera is not None
+    tol, edges, ranges = settings.sync_tolerance, settings.edges, len(settings.edges) - 1
+    mount_yaw = settings.default_mount_yaw if contents.laser_mount_yaw is None else contents.laser_mount_yaw
+
+    def nearest(stamps: np.ndarray, t: float) -> int | None:
+        best = min(range(len(stamps)), key=lambda j: (abs(stamps[j] - t), j))  # ties: the earlier one
+        return best if abs(stamps[best] - t) <= tol else None
+
+    progress = [0.0]  # along the mid-step heading
+    for a, b in zip(odom.pose[:-1], odom.pose[1:], strict=True):
+        heading = a[2] + math.remainder(b[2] - a[2], 2 * math.pi) / 2
+        progress.append(progress[-1] + math.cos(heading) * (b[0] - a[0]) + math.sin(heading) * (b[1] - a[1]))
+
+    def cell(scan: int, r: int) -> tuple[int, bool]:
+        """(obstacle, known) of range r in one scan."""
+        hits = valid = beams = 0
+        for k, reading in enumerate(scans.ranges[scan]):
+            angle = math.remainder(scans.angle_min + k * scans.angle_increment + mount_yaw, 2 * math.pi)
+            inside = edges[r] >= angle > edges[r + 1] or (r == ranges - 1 and angle == edges[r + 1])
+            if not inside:
+                continue
+            beams += 1
+            measured = scans.range_min <= reading <= scans.range_max
+            obstacle = reading == -math.inf or (measured and reading <= settings.threshold)
+            hits += obstacle
+            valid += obstacle or reading == math.inf or measured
+        return int(hits > 0), hits > 0 or (valid > 0 and valid >= settings.min_valid_beam_fraction * beams)
+
+    samples = [(float(t), s, o) for s, t in enumerate(scans.stamps)
+               if (o := nearest(odom.stamps, float(t))) is not None]
+    labels, mask = [], []
+    for t in camera.stamps:
+        scan, row = nearest(scans.stamps, float(t)), nearest(odom.stamps, float(t))
+        if scan is None or row is None:
+            continue
+        x, y, yaw = odom.pose[row]
+        later = [(s, o) for stamp, s, o in samples if stamp >= t - tol]
+        frame_labels = np.zeros((len(settings.distances), ranges), np.uint8)
+        frame_mask = np.zeros_like(frame_labels, dtype=bool)
+        for p, d in enumerate(settings.distances):
+            if not later:
+                continue
+            s, o = min(later, key=lambda so: abs(progress[so[1]] - progress[row] - d))  # first of ties
+            sx, sy, syaw = odom.pose[o]
+            dx = math.cos(yaw) * (sx - x) + math.sin(yaw) * (sy - y)
+            dy = -math.sin(yaw) * (sx - x) + math.cos(yaw) * (sy - y)
+            tolerances = settings.tolerances
+            if (abs(dx - d) <= tolerances.forward and abs(dy) <= tolerances.lateral
+                    and abs(math.remainder(syaw - yaw, 2 * math.pi)) <= tolerances.heading):
+                for r in range(ranges):
+                    obstacle, known = cell(s, r)
+                    frame_mask[p, r] = known
+                    frame_labels[p, r] = obstacle if known else 0
+        labels.append(frame_labels)
+        mask.append(frame_mask)
+    return np.array(labels), np.array(mask)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_labels_and_mask_equal_the_slow_reference_computation(make_bag: Callable[..., Path], seed: int
+                                                               ) -> None:
+    """A bag with every kind of laser reading (NaN, -inf, +inf, 0.0, beyond range_max), a drifting
+    odometry, a missing scan and a repeated frame: the extraction's labels are the reference's."""
+    rng = np.random.default_rng(seed)
+
+    def readings(ranges: np.ndarray) -> np.ndarray:
+        ranges = ranges.copy()
+        kinds = rng.random(ranges.shape)
+        blinded = rng.uniform(0.0, 0.8, (len(ranges), 1))  # NaN share per scan: some ranges too few valid
+        ranges[kinds < blinded] = np.nan
+        for kind, value in ((0.05, -np.inf), (0.03, 0.0), (0.03, 20.0)):
+            ranges[(kinds >= blinded) & (kinds < blinded + kind)] = value
+            blinded = blinded + kind
+        return ranges
+
+    bag = make_bag("reference", frames=30, beams=200, wall=Wall(1.6 + 0.3 * seed, -0.4, 0.8),
+                   mount_yaw=0.1 + 0.2 * seed, drift={7: 0.1, 12: -0.3, 20: 0.05}, missing_scans={4, 15},
+                   repeated_frames={9}, ranges_override=readings)
+    topics, frames = robot_names()
+    settings = ExtractSettings(
+        topics=topics, frames=frames, distances=label_distances(1.5, 6),
+        edges=range_edges(math.radians(70), 4),
+        threshold=0.9, min_valid_beam_fraction=0.5, tolerances=Tolerances(0.06, 0.15, math.radians(10)),
+        sync_tolerance=0.03, image_size=(80, 64), default_mount_yaw=0.0)
+    contents = read_bag(bag, topics, frames, image_size=(80, 64))
+    labelled = label_bag(contents, settings)
+    labels, mask = reference_labels(contents, settings)
+    assert labelled.mask.any() and (~labelled.mask).any() and labelled.labels.any()  # not a trivial bag
+    np.testing.assert_array_equal(labelled.mask, mask)
+    np.testing.assert_array_equal(labelled.labels, labels)

@@ -16,7 +16,7 @@ import h5py
 import pytest
 import torch
 
-from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, load_model
+from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, ONNX_FILE, load_model
 from pipeline.runtime.errors import SchemaError
 from testing.datasets import write_synthetic_dataset
 
@@ -120,11 +120,11 @@ def test_damaged_export_is_named_by_evaluate(tmp_path: Path, dataset_path: Path,
                                              damage: str) -> None:
     model_dir = tmp_path / "model"
     model_dir.mkdir()
-    good = (trained / "model" / EXPORT_FILE).read_bytes()
-    (model_dir / EXPORT_FILE).write_bytes(good[: len(good) // 3] if damage == "truncated" else b"\x00" * 64)
+    good = (trained / "model" / ONNX_FILE).read_bytes()  # what evaluate scores: the deployed export
+    (model_dir / ONNX_FILE).write_bytes(good[: len(good) // 3] if damage == "truncated" else b"\x00" * 64)
     result = stage("evaluate", "profile=tiny", f"paths.dataset={dataset_path}",
                    f"paths.model={model_dir}", f"paths.reports.evaluate={tmp_path / 'ev'}", cwd=tmp_path)
-    assert "not a readable TorchScript export" in assert_one_line(result, str(model_dir / EXPORT_FILE))
+    assert "not a readable ONNX export" in assert_one_line(result, str(model_dir / ONNX_FILE))
 
 
 def test_killed_training_leaves_the_finished_model_untouched(tmp_path: Path, dataset_path: Path,
@@ -133,7 +133,7 @@ def test_killed_training_leaves_the_finished_model_untouched(tmp_path: Path, dat
     and no temporary file takes its name."""
     out = tmp_path / "run"
     (out / "model").mkdir(parents=True)
-    for name in (MODEL_FILE, EXPORT_FILE):
+    for name in (MODEL_FILE, ONNX_FILE, EXPORT_FILE):
         (out / "model" / name).write_bytes((trained / "model" / name).read_bytes())
     before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in (out / "model").iterdir()}
     log = tmp_path / "train.log"

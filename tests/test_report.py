@@ -1,4 +1,5 @@
-"""The report stage: report.md/.tex from fixture outputs, the monitoring checks, the experiment table."""
+"""The report stage: report.md/.tex from fixture outputs (the summary first, the parameters last), the
+monitoring checks, the experiment table. The HTML page: tests/test_report_html.py."""
 
 from __future__ import annotations
 
@@ -32,16 +33,20 @@ from pipeline.reporting.monitoring import (
     underfitting,
     unknown_labels,
 )
+from pipeline.reporting.summary import Baseline
 from pipeline.runtime import config
 from pipeline.runtime.errors import PipelineError
+from testing import reports as testing_reports
 from testing.reports import healthy_metrics, write_reports
 
 # Captured from a real `dvc exp show --json`: a baseline and two experiments on it.
 EXP_SHOW_FIXTURE = Path(__file__).parent / "fixtures" / "dvc_exp_show.json"
+# The top-level sections in their order: the answer first, the details, the parameters as appendix.
 SECTIONS = (
-    "Run", "Monitoring warnings", "Parameters", "Dataset", "Training", "Evaluation", "Prototype tests",
-    "Controller", "Stage timings and throughput",
+    "Summary", "Dataset", "Training", "Evaluation", "Prototype tests", "Controller",
+    "Stage timings and throughput", "Appendix: parameters",
 )
+NO_BASELINE = Baseline(missing="none in this test")
 ReportOutputs = Callable[..., Path]  # the conftest fixture `report_outputs`
 MD_LINK = re.compile(r"\]\(([^)\s]+)\)")
 TEX_LINK = re.compile(r"\\(?:includegraphics(?:\[[^\]]*\])?|href)\{([^}]+)\}")
@@ -52,8 +57,8 @@ def cfg() -> DictConfig:
     return config.compose()
 
 
-def _build(cfg: DictConfig, reports: Path) -> tuple[str, str]:
-    report.write_document(report.build_report(cfg, RunOutputs(reports)), reports / "report.md",
+def _build(cfg: DictConfig, reports: Path, baseline: Baseline = NO_BASELINE) -> tuple[str, str]:
+    report.write_document(report.build_report(cfg, RunOutputs(reports), baseline), reports / "report.md",
                           reports / "report.tex")
     return (reports / "report.md").read_text(), (reports / "report.tex").read_text()
 
@@ -67,9 +72,13 @@ def test_report_from_fixture_outputs_has_every_section_and_no_dead_link(
 ) -> None:
     reports = report_outputs()
     md, tex = _build(cfg, reports)
-    for title in SECTIONS:
-        assert f"\n## {title}\n" in md
-        assert f"\\section{{{escape_latex(title)}}}" in tex
+    positions = [md.index(f"\n## {title}\n") for title in SECTIONS]
+    assert positions == sorted(positions) and md.count("\n## ") == len(SECTIONS)
+    latex_positions = [tex.index(f"\\section{{{escape_latex(title)}}}") for title in SECTIONS]
+    assert latex_positions == sorted(latex_positions)
+    assert "\n### Monitoring warnings\n" in md[:positions[1]]  # on the summary page
+    # the details and the appendix start on their own pages
+    assert tex.count("\\clearpage") == 2 and "\\clearpage\n\\section{Dataset}" in tex
     for group in sections.PARAMETER_GROUPS:
         assert f"\n### {group}\n" in md and f"\\subsection{{{group}}}" in tex
     links = _linked_files(md, tex)
@@ -106,6 +115,81 @@ def test_controller_section_gives_each_loop_sets_success_with_its_interval_and_t
     assert "validation loops [95\\% interval]" in tex
 
 
+def _baseline() -> Baseline:
+    experiment = comparison.baseline_experiment(json.loads(EXP_SHOW_FIXTURE.read_text()))
+    assert experiment is not None
+    return Baseline.of(experiment)
+
+
+def _summary(md: str) -> str:
+    return md[md.index("\n## Summary\n"):md.index("\n## Dataset\n")]
+
+
+def test_summary_sets_the_headline_figures_beside_the_baselines_and_the_thesis(
+    cfg: DictConfig, report_outputs: ReportOutputs
+) -> None:
+    reports = report_outputs(changes={"evaluate": {"val_auc_novel": 0.81, "val_auc_novel_ci95": [0.7, 0.9],
+                                                   "test_families": ["unknown"]}})
+    summary = _summary(_build(cfg, reports, _baseline())[0])
+    assert "baseline master (33183fe)." in summary  # the baseline commit, named as dvc exp show names it
+    # AUC with its interval, the baseline's (DVC leaves intervals out), the thesis' figure and its section
+    assert "| val, new worlds | 0.87 \\[0.84, 0.9\\] | 0.72 | up to 0.95 (5.3.1) |" in summary
+    assert "| val, novel | 0.81 \\[0.7, 0.9\\] | n/a |  |" in summary
+    assert "| test, unknown (held out) | 0.71 \\[0.6, 0.8\\] | 0.616 | none (4.4.3) |" in summary
+    # success per loop set, family and arm [Wilson], then the baseline's per arm
+    dense = "| test | dense | 0.8 \\[0.584, 0.9193\\] | 1 \\[0.8389, 1\\] | 0 \\[0, 0.4345\\] | 0.66 | 1 |  |"
+    assert dense in summary
+    assert "| val | novel | 0.8 \\[0.4902, 0.9433\\] | 1 \\[0.7225, 1\\] |  |  |  |  |" in summary
+    assert "Thesis: no closed-loop success rate" in summary
+    # stage times: the baseline's where its metrics have them
+    assert "| this run | 40 | 20 | 30 | 5 | 5 | 100 |" in summary
+    assert "| baseline | n/a | 1.5 | n/a | 2 | n/a | 3.5 |" in summary
+    assert "\n### Monitoring warnings\n\nNo bottleneck or anomaly found" in summary
+    assert "headline figures are the baseline's" not in summary
+
+
+def test_summary_without_baseline_figures_says_why(cfg: DictConfig, report_outputs: ReportOutputs) -> None:
+    summary = _summary(_build(cfg, report_outputs())[0])
+    assert "*No baseline figures: none in this test.*" in summary
+    assert "| val, new worlds | 0.87 \\[0.84, 0.9\\] | n/a |" in summary and "\n| baseline |" not in summary
+    uncached = Experiment("master", "33183fe6417a42a3657067bafd844e00881c241d", True, {}, {"evaluate": {}})
+    assert "not in the DVC cache" in Baseline.of(uncached).missing
+    assert Baseline.of(uncached).name == "master (33183fe)"
+
+
+def test_summary_says_when_this_run_is_the_baseline(cfg: DictConfig, report_outputs: ReportOutputs) -> None:
+    same = Baseline("main (0a050ff)", testing_reports.healthy_metrics())
+    summary = _summary(_build(cfg, report_outputs(), same)[0])
+    assert "Its headline figures are the baseline's" in summary
+    changed = testing_reports.healthy_metrics()
+    changed["drive"]["test_camera_success_rate_dense"] = 0.5
+    assert "headline figures are the baseline's" not in _summary(_build(cfg, report_outputs(), Baseline(
+        "main (0a050ff)", changed))[0])
+
+
+def test_baseline_is_the_commit_not_the_workspace_or_an_experiment(tmp_path: Path) -> None:
+    entries = json.loads(EXP_SHOW_FIXTURE.read_text())
+    baseline = comparison.baseline_experiment(entries)
+    assert baseline is not None and baseline.name == "master" and baseline.is_baseline
+    assert comparison.baseline_experiment(entries[:1]) is None  # the workspace alone: no commit
+    assert "dvc exp show --json` failed" in report.find_baseline(tmp_path).missing  # no DVC repository
+
+
+@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
+def test_summary_fits_on_the_first_page(cfg: DictConfig, report_outputs: ReportOutputs) -> None:
+    """With a baseline and three monitoring warnings the details still start on page 2."""
+    val = {**healthy_metrics()["evaluate"]["val"], "nan_cells": 1, "nan_cell_list": [[0, 2]]}
+    overfit = [(0.5, 0.45), (0.3, 0.3), (0.2, 0.3), (0.1, 0.32), (0.05, 0.35)]
+    reports = report_outputs(changes={"acquire": {"collisions": 3}, "evaluate": {"val": val}}, losses=overfit)
+    md, _ = _build(cfg, reports, _baseline())
+    assert _summary(md).count("\n- ") == 3
+    result = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "report.tex"],
+                            cwd=reports, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stdout[-3000:]
+    aux = (reports / "report.aux").read_text()
+    assert "{\\numberline {2}Dataset}{2}" in aux, aux  # the summary took page 1 alone
+
+
 def test_missing_figures_and_stages_are_explained_not_linked(
     cfg: DictConfig, report_outputs: ReportOutputs
 ) -> None:
@@ -122,6 +206,7 @@ def test_missing_figures_and_stages_are_explained_not_linked(
 def test_empty_reports_folder_still_gives_a_report(cfg: DictConfig, tmp_path: Path) -> None:
     md, tex = _build(cfg, tmp_path / "reports")
     assert all(f"\n## {title}\n" in md for title in SECTIONS)
+    assert "reports/evaluate/metrics.json: not found" in md[:md.index("\n## Dataset\n")]
     assert "*No check had the data it needs.*" in md
     assert _linked_files(md, tex) == []
 
@@ -332,10 +417,13 @@ def test_dvc_exp_show_outside_a_dvc_repository_is_a_pipeline_error(tmp_path: Pat
 def test_stage_command_runs_with_overrides(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                            stage_paths: list[str]) -> None:
     reports = write_reports(tmp_path)  # tmp_path/reports/<stage>: where stage_paths puts them
-    monkeypatch.setattr(sys, "argv", ["pipeline.report", *stage_paths, "report.title=Tiny run"])
+    monkeypatch.setattr(sys, "argv", ["pipeline.report", *stage_paths, "report.title=Tiny run",
+                                      "report.baseline=false"])
     report.main(sys.argv)
     md = (reports / "report.md").read_text()
     assert md.startswith("# Tiny run\n") and "](train/loss.png)" in md  # linked beside the report
+    assert "No baseline figures: report.baseline is false." in md
+    assert "<title>Tiny run</title>" in (reports / "report.html").read_text()
 
 
 def test_stage_folders_are_linked_relative_to_the_report(tmp_path: Path) -> None:

@@ -15,7 +15,7 @@ from pipeline.evaluation.auc import mean_auc
 from pipeline.learning.losses import masked_loss
 from pipeline.learning.model_io import EXPORT_FILE, MODEL_FILE, load_export, load_model
 from pipeline.learning.models import to_chw_float
-from pipeline.learning.training import lr_scheduler
+from pipeline.learning.training import autocast_dtype, forward, lr_scheduler, native_bf16
 from pipeline.runtime import config
 from pipeline.runtime.errors import ConfigError
 from pipeline.train import run, train_settings
@@ -136,25 +136,34 @@ def test_selection_on_val_auc(tmp_path: Path, dataset_path: Path) -> None:
     assert 0.5 < metrics["best_val_auc"] <= 1.0
 
 
-def test_training_never_reads_the_test_split(tmp_path: Path, dataset_path: Path,
+@pytest.mark.parametrize("stream", ["never", "always"])
+def test_training_never_reads_the_test_split(tmp_path: Path, dataset_path: Path, stream: str,
                                              monkeypatch: pytest.MonkeyPatch) -> None:
-    from pipeline.dataset.schema import Dataset
+    from pipeline.dataset.schema import DatasetIndex, DatasetReader
 
-    asked = []
-    original = Dataset.split_indices
+    test_rows = read_dataset(dataset_path).split_indices("test")
+    asked, rows_read = [], []
+    split_indices, read = DatasetIndex.split_indices, DatasetReader.read
 
-    def recording(self: Dataset, split: str) -> np.ndarray:
+    def recording(self: DatasetIndex, split: str) -> np.ndarray:
         asked.append(split)
-        return original(self, split)
+        return split_indices(self, split)
 
-    monkeypatch.setattr(Dataset, "split_indices", recording)
-    run(tiny_cfg(tmp_path, dataset_path, epochs=1, steps_per_epoch=2))
+    def reading(self: DatasetReader, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        rows_read.append(np.asarray(rows))
+        return read(self, rows)
+
+    monkeypatch.setattr(DatasetIndex, "split_indices", recording)
+    monkeypatch.setattr(DatasetReader, "read", reading)
+    run(tiny_cfg(tmp_path, dataset_path, epochs=1, steps_per_epoch=2, stream=stream))
     assert "test" not in asked
+    assert len(test_rows) and rows_read and not np.isin(np.concatenate(rows_read), test_rows).any()
 
 
-def test_too_large_dataset_is_refused_with_the_limit_named(tmp_path: Path, dataset_path: Path) -> None:
-    with pytest.raises(ConfigError, match="max_dataset_mib"):
-        run(tiny_cfg(tmp_path, dataset_path, max_dataset_mib=0.1))
+def test_too_large_dataset_is_refused_with_the_limit_named_when_streaming_is_off(
+        tmp_path: Path, dataset_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"max_dataset_mib=0\.1, and train\.stream=never"):
+        run(tiny_cfg(tmp_path, dataset_path, max_dataset_mib=0.1, stream="never"))
 
 
 def test_normalization_is_the_train_split_statistics(tmp_path: Path, dataset_path: Path) -> None:
@@ -164,3 +173,41 @@ def test_normalization_is_the_train_split_statistics(tmp_path: Path, dataset_pat
     pixels = dataset.images[dataset.split_indices("train")].reshape(-1, 3).astype(np.float64)
     np.testing.assert_allclose(model.mean, pixels.mean(axis=0), rtol=1e-6)
     np.testing.assert_allclose(model.std, pixels.std(axis=0), rtol=1e-5)
+
+
+def test_bf16_autocast_runs_the_convolutions_in_bf16_and_keeps_fp32_logits() -> None:
+    """The bf16 path really is bf16 (its logits differ from fp32's by bf16's rounding, not by a bug) and
+    hands fp32 logits to the loss."""
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Conv2d(3, 8, 3), torch.nn.ReLU(), torch.nn.Flatten(),
+                              torch.nn.Linear(8 * 6 * 6, 4))
+    images = torch.rand(4, 3, 8, 8) * 255
+    exact = forward(net, images, None)
+    halved = forward(net, images, torch.bfloat16)
+    assert halved.dtype == torch.float32
+    difference = (halved - exact).abs().max() / exact.abs().max()
+    assert 0 < difference < 0.05  # bf16 keeps 8 bits of mantissa: about 0.4 % per operation
+
+
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_precision_is_applied_and_reported(tmp_path: Path, dataset_path: Path, precision: str) -> None:
+    run(tiny_cfg(tmp_path, dataset_path, threads=1, precision=precision))
+    metrics = json.loads((tmp_path / "reports" / "metrics.json").read_text())
+    assert metrics["precision"] == precision
+    dataset = read_dataset(dataset_path)
+    val = dataset.split_indices("val")
+    probs = load_export(tmp_path / "model" / EXPORT_FILE).predict(dataset.images[val])
+    assert mean_auc(probs, dataset.labels[val], dataset.mask[val]) > 0.8  # bf16 learns as fp32 does
+
+
+def test_auto_precision_is_fp32_where_bf16_is_not_native() -> None:
+    cpu = torch.device("cpu")
+    assert autocast_dtype("fp32", cpu) is None and autocast_dtype("bf16", cpu) is torch.bfloat16
+    assert autocast_dtype("auto", cpu) is (torch.bfloat16 if native_bf16(cpu) else None)
+    with pytest.raises(ValueError, match="precision 'fp16'"):
+        autocast_dtype("fp16", cpu)
+
+
+def test_unknown_precision_is_refused_by_name(tmp_path: Path, dataset_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"train\.precision='half'"):
+        run(tiny_cfg(tmp_path, dataset_path, precision="half"))

@@ -5,11 +5,18 @@
 families: [sparse, dense, unknown]             # test loops: the known families and the held-out one
 validation_families: [sparse, dense, novel]    # validation loops: never the held-out (test) family
 arms: [camera, oracle, blind]  # the model; the laser grid (upper bound); no sensor (lower bound, must be 0)
-loops:                    # per family
-  validation: 40          # driven by camera and oracle
-  test: 100               # driven by camera and oracle: a 95 % Wilson half-width <= 0.045 near 0.95
-  small: 40               # the test families' loops of thin posts and low obstacles, camera and oracle
+# The laptop plan: sized to the default run's time (docs/performance.md). Telling two models apart needs
+# hundreds of loops per family (a Wilson half-width of 0.045 near 0.95 takes 100): `+experiment=
+# thorough-drive`, on a Ray cluster where there is one (README "Running on a Ray cluster").
+loops:                    # per family, all driven by the camera
+  validation: 30
+  test: 50
+  small: 20               # the test families' loops of thin posts and low obstacles
   blind: 10               # the first test loops, driven blind
+oracle_loops:             # the first loops of each set (at most drive.loops), driven by the oracle too
+  validation: 10
+  test: 30
+  small: 10
 loop_obstacles:           # shares of thin posts and low obstacles among the loops' obstacles (the worlds'
                           # own shares, for training, are world.obstacles; the other sizes are the world's)
   standard: {post: 0.0, low: 0.0}   # validation and test loops: standing obstacles, the thesis' kind
@@ -39,3 +46,5 @@ video:
   frames: 300             # at most, evenly subsampled
   height: 192             # px per panel (frames upscaled)
   bag_frames: 240         # bag_predictions.mp4: frames from the first bags
+bags: filmed              # episodes as MCAP bags for Foxglove in reports/drive/episodes/: filmed (drive.mp4's),
+                          # all (every episode of every arm; ~40 kB a camera step, <= 30 MB an episode), none

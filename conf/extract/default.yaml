@@ -15,3 +15,6 @@ image_width: 80
 image_height: 64
 val_fraction: 0.2         # of each trained family's worlds (real bags: recording sessions), drawn whole
 preview_frames: 12
+# Rows per HDF5 chunk of the dataset: the unit train streams when the dataset exceeds train.max_dataset_mib
+# (256 frames of 80x64 are 3.9 MB, one read). Storage only: no frame, label or params_hash changes.
+chunk_frames: 256

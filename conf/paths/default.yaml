@@ -14,5 +14,6 @@ reports:                        # one folder per stage: metrics.json and the fil
 report:                         # the report stage's documents; they link the stage folders above
   markdown: reports/report.md
   latex: reports/report.tex
+  html: reports/report.html   # self-contained: figures inlined, videos played from the stage folders
   compare_markdown: reports/compare.md   # `python -m pipeline.report compare`
   compare_latex: reports/compare.tex

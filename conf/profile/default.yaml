@@ -1,2 +1,2 @@
 # @package _global_
-# The default run (`dvc repro`; its time: docs/experiments.md "Stage times of the default run"). No deltas.
+# The default run (`dvc repro`; its time and where it goes: docs/performance.md). No deltas.

@@ -1,5 +1,6 @@
-# The run report (reports/report.md, reports/report.tex) and its monitoring checks (thesis 4.4).
+# The run report (reports/report.md, .tex, .html) and its monitoring checks (thesis 4.4).
 title: Self-supervised camera obstacle avoidance
+baseline: true                # the summary sets the baseline commit's figures (`dvc exp show`) beside the run's
 checks:                       # a run past a threshold gets a warning with the number and what to try
   bottleneck_share: 0.5       # slowest stage's share of the summed stage wall time
   acquisition_efficiency: 0.7 # acquire frames_per_s / limit_frames_per_s below this

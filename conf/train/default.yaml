@@ -2,13 +2,17 @@ loss: bce                 # bce | mse (the thesis)
 lr: 0.001                 # the peak: cosine starts here
 lr_schedule: cosine       # constant | cosine (per batch, from lr down to 0 at the last step)
 batch_size: 64
-epochs: 40
+epochs: 20                # with bf16: val AUC 0.970, 40 fp32 epochs 0.971 (docs/performance.md)
 steps_per_epoch: 300
 eval_batch_size: 512      # validation forward passes, no gradients
+precision: auto           # auto (bf16 where the device computes it natively: AMX / AVX-512 BF16 CPUs, CUDA
+                          # from Ampere; else fp32) | fp32 | bf16: the forward passes' autocast type
 device: auto              # auto (CUDA when present) | cpu | cuda
 threads: 2                # torch CPU threads
 select_on: val_auc        # val_auc (mean cell AUC on new worlds and the validation family) | val_loss; never test
-max_dataset_mib: 4096     # images are held in memory; a larger dataset is refused with this limit named
+max_dataset_mib: 4096     # images up to this size are held in memory; a larger dataset streams (or is refused)
+stream: auto              # auto: stream from the file only above max_dataset_mib | always | never (refuse above it)
+shuffle_buffer_chunks: 16 # streaming: chunks (extract.chunk_frames each) in memory to draw batches from
 augment:                  # per frame, drawn anew each batch; 0 (false) turns a part off (pipeline/learning/augment.py)
   flip: true              # left-right, with the range axis of labels and mask reversed
   color_gain: 0.15        # per-channel gain drawn from 1 +- color_gain

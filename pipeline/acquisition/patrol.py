@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
@@ -24,6 +24,10 @@ from pipeline.runtime.errors import ConfigError, SimulationError
 from sim.grid import LabelGrid
 from sim.params import FAMILIES, RobotParams, WorldSpec
 from sim.rollout.scenarios import PATROL_LOOPS, loop_seed
+from sim.types import Recording
+
+if TYPE_CHECKING:  # the simulator is imported in the worker that drives, not by the stage's planning
+    from sim.rollout.episode import EpisodeResult
 
 HELDOUT_REASON = "the held-out family is the test split; a patrol there would train on it"
 
@@ -89,9 +93,8 @@ def plan_patrols(cfg: DictConfig) -> list[PatrolJob]:
     return jobs
 
 
-def record_patrol_job(job: PatrolJob, out_dir: Path,
-                      progress: Any = None) -> tuple[list[dict[str, Any]], tuple[float, float]]:
-    """Drive the job's loop and write its bag; its manifest entry and the (render, scan) cost."""
+def drive_patrol(job: PatrolJob) -> tuple[Recording, EpisodeResult, tuple[float, float]]:
+    """Drive the job's loop: its recording, the episode's scores and the (render, scan) cost."""
     from sim.rollout.episode import Limits
     from sim.rollout.patrol import Disturbance, Disturbed, record_patrol
     from sim.rollout.scenarios import LoopParams, make_scenario
@@ -120,6 +123,13 @@ def record_patrol_job(job: PatrolJob, out_dir: Path,
         recording, result = record_patrol(sim, scenario.goals, controller, geometry.laser, limits,
                                           robot.radius)
         costs = sensor_costs(sim)
+    return recording, result, costs
+
+
+def record_patrol_job(job: PatrolJob, out_dir: Path,
+                      progress: Any = None) -> tuple[list[dict[str, Any]], tuple[float, float]]:
+    """Drive the job's loop and write its bag; its manifest entry and the (render, scan) cost."""
+    recording, result, costs = drive_patrol(job)
     entry = save_recording(job, 0, recording, result.path_length, out_dir, progress,
                            loop_closed=result.success)
     return [entry], costs

@@ -51,7 +51,13 @@ def count(cfg: DictConfig, key: str, minimum: int = 0) -> int:
 
 
 def sensor_costs(sim: Any, calls: int = SENSOR_CALIBRATION_CALLS) -> tuple[float, float]:
-    """Seconds of one camera render and one laser scan in this world, at the robot's pose."""
+    """Seconds of one camera render and one laser scan in this world: the means of those the job made
+    (`Simulator.sensor_times`, timed as they were made, at the poses recorded from), else of `calls`
+    of each made now at the robot's pose. The extra calls cost about 5% of a world of 2 bags and timed
+    one view only, the last goal's (an obstacle 0.45 m ahead), not the views the frames show."""
+    measured = sim.sensor_times.means()
+    if measured is not None:
+        return measured
     start = time.perf_counter()
     for _ in range(calls):
         sim.camera()

@@ -17,14 +17,19 @@ Attributes: `schema_version`, `distances` (P,) m, `range_edges` (R+1,) rad in co
 `bag_splits` (values of `SPLITS`) and `bag_groups` (the world or recording session a bag belongs to,
 `extraction.splits.bag_group`; all bags of a group share one split).
 
+The frame fields are stored in chunks of rows (`extract.chunk_frames` frames each), the unit training
+streams when the dataset is larger than memory; readers accept any HDF5 layout (a contiguous file too),
+so the layout is no part of the version.
+
 Version 2 added `bag_groups`: a version 1 file was split by bag, so worlds could straddle train and val.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import cast
+from typing import Any, Protocol, cast
 
 import h5py
 import numpy as np
@@ -58,20 +63,19 @@ class DatasetMeta(GridShape):
 
 
 @dataclass
-class Dataset:
-    """A validated dataset, loaded in memory (fields as in the module docstring)."""
+class DatasetIndex:
+    """A validated dataset's attributes and small per-frame fields, in memory (fields as in the module
+    docstring); `rows` are the file rows of these frames (all of them, or those of the splits read)."""
 
     path: Path
-    images: np.ndarray
-    labels: np.ndarray
-    mask: np.ndarray
+    rows: np.ndarray
     bag_index: np.ndarray
     stamp: np.ndarray
     pose: np.ndarray
     meta: DatasetMeta
 
     def __len__(self) -> int:
-        return len(self.images)
+        return len(self.rows)
 
     def split_indices(self, split: str) -> np.ndarray:
         """Frame indices of one split ("train", "val" or "test")."""
@@ -83,6 +87,15 @@ class Dataset:
     def frame_groups(self, indices: np.ndarray) -> np.ndarray:
         """The group (world, recording session) of each frame in `indices`, as the group's name."""
         return np.asarray(self.meta.bag_groups, dtype=object)[self.bag_index[indices]]
+
+
+@dataclass
+class Dataset(DatasetIndex):
+    """A validated dataset with its images, labels and mask loaded in memory."""
+
+    images: np.ndarray
+    labels: np.ndarray
+    mask: np.ndarray
 
 
 def open_dataset_file(path: Path) -> h5py.File:
@@ -97,10 +110,49 @@ def open_dataset_file(path: Path) -> h5py.File:
         raise SchemaError(path, f"not a readable HDF5 file ({exc})") from None
 
 
-def read_dataset(path: Path) -> Dataset:
-    """Open and validate a dataset; a file of another version or shape raises SchemaError."""
-    path = Path(path)
-    with open_dataset_file(path) as f:
+class DatasetReader:
+    """A dataset opened and validated without reading its frames: `index` holds the attributes and the
+    small per-frame fields; images, labels and mask are read by rows on demand (`read`), so a dataset
+    larger than memory can be streamed. Use as a context manager (it holds the file open).
+
+    Any HDF5 layout reads: extract writes chunks of `extract.chunk_frames` rows, and `chunk_frames` is
+    the file's own row chunk of `images` (a contiguous file from another writer reads in blocks of
+    `CONTIGUOUS_BLOCK_FRAMES`), the unit a streaming reader should ask for."""
+
+    CONTIGUOUS_BLOCK_FRAMES = 256
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._file = open_dataset_file(self.path)
+        try:
+            self.index = self._read_index()
+        except BaseException:
+            self._file.close()
+            raise
+        chunks = self._file["images"].chunks
+        self.chunk_frames = int(chunks[0]) if chunks else self.CONTIGUOUS_BLOCK_FRAMES
+
+    def __enter__(self) -> DatasetReader:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._file.close()
+
+    @property
+    def frame_shape(self) -> tuple[int, int, int]:
+        """(H, W, 3) of one image."""
+        return cast("tuple[int, int, int]", tuple(self._file["images"].shape[1:]))
+
+    @property
+    def images_mib(self) -> float:
+        """What all the images take in memory."""
+        return int(np.prod(self._file["images"].shape)) / 2**20
+
+    def _read_index(self) -> DatasetIndex:
+        path, f = self.path, self._file
         version = f.attrs.get("schema_version")
         if version is None:
             raise SchemaError(path, "no schema version; not a dataset written by pipeline.extract",
@@ -109,12 +161,11 @@ def read_dataset(path: Path) -> Dataset:
             raise SchemaError(path, f"schema version {int(version)}, this code reads version "
                               f"{SCHEMA_VERSION}; re-run the extract stage", field="schema_version")
         for name in FRAME_FIELDS:
-            if name not in f:
+            if name not in f or not isinstance(f[name], h5py.Dataset):
                 raise SchemaError(path, "missing dataset", field=name)
         for name in REQUIRED_ATTRS:
             if name not in f.attrs:
                 raise SchemaError(path, "missing attribute", field=name)
-        arrays = {name: _read_field(path, f, name) for name in FRAME_FIELDS}
         meta = DatasetMeta(
             distances=np.asarray(f.attrs["distances"], dtype=np.float64),
             range_edges=np.asarray(f.attrs["range_edges"], dtype=np.float64),
@@ -124,16 +175,44 @@ def read_dataset(path: Path) -> Dataset:
             **{key: [_text(v) for v in f.attrs[key]] for key in BAG_FIELDS},
             extra={k[len("extra_"):]: _text(v) for k, v in f.attrs.items() if k.startswith("extra_")},
         )
-    validate_arrays(path, meta=meta, **arrays)
-    return Dataset(path=path, meta=meta, **arrays)
+        validate_layout(path, {name: f[name] for name in FRAME_FIELDS}, meta)
+        small = {name: self._rows(name, 0, len(f[name])) for name in ("bag_index", "stamp", "pose")}
+        validate_bag_index(path, small["bag_index"], meta)
+        return DatasetIndex(path=path, rows=np.arange(len(f["images"])), meta=meta, **small)
+
+    def _rows(self, name: str, start: int, stop: int) -> np.ndarray:
+        try:
+            return self._file[name][start:stop]
+        except OSError as exc:  # a truncated or damaged file opens, then fails on the chunks it lost
+            raise SchemaError(self.path, f"rows {start}..{stop - 1} cannot be read, the file is truncated "
+                              f"or damaged ({exc})", field=name) from None
+
+    def read(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Images, labels and mask of the increasing file `rows`, read one contiguous run at a time;
+        labels other than 0 or 1 are a SchemaError, never a label."""
+        rows = np.asarray(rows, dtype=np.int64)
+        runs = np.split(rows, np.flatnonzero(np.diff(rows) != 1) + 1) if len(rows) else [rows]
+        fields = []
+        for name in ("images", "labels", "mask"):
+            parts = [self._rows(name, int(run[0]), int(run[-1]) + 1) if len(run) else self._rows(name, 0, 0)
+                     for run in runs]
+            fields.append(np.concatenate(parts) if len(parts) != 1 else parts[0])
+        images, labels, mask = fields
+        check_labels(self.path, labels, rows)
+        return images, labels, mask
 
 
-def _read_field(path: Path, f: h5py.File, name: str) -> np.ndarray:
-    try:
-        return f[name][()]
-    except OSError as exc:  # a truncated file opens, then fails on the chunks it lost
-        raise SchemaError(path, f"cannot be read, the file is truncated or damaged ({exc})",
-                          field=name) from None
+def read_dataset(path: Path, splits: tuple[str, ...] | None = None) -> Dataset:
+    """Open and validate a dataset; a file of another version or shape raises SchemaError. With
+    `splits`, only the frames of those splits are read (`rows` says which file rows they are)."""
+    with DatasetReader(path) as reader:
+        index = reader.index
+        keep = (np.arange(len(index)) if splits is None
+                else np.sort(np.concatenate([index.split_indices(s) for s in splits])))
+        images, labels, mask = reader.read(index.rows[keep])
+    return Dataset(path=index.path, rows=index.rows[keep], bag_index=index.bag_index[keep],
+                   stamp=index.stamp[keep], pose=index.pose[keep], meta=index.meta,
+                   images=images, labels=labels, mask=mask)
 
 
 def _text(value: object) -> str:
@@ -151,35 +230,62 @@ def validate_arrays(
     meta: DatasetMeta,
 ) -> None:
     """Raise SchemaError unless the frame arrays and `meta` fit the layout and each other."""
-    n = len(images)
+    validate_layout(path, {"images": images, "labels": labels, "mask": mask, "bag_index": bag_index,
+                           "stamp": stamp, "pose": pose}, meta)
+    validate_bag_index(path, bag_index, meta)
+    check_labels(path, labels)
+
+
+class _Shaped(Protocol):
+    """An array or an HDF5 dataset: what the layout check looks at, without the values."""
+
+    @property
+    def shape(self) -> tuple[int, ...]: ...
+    @property
+    def dtype(self) -> np.dtype[Any]: ...
+
+
+def validate_layout(path: Path, fields: Mapping[str, _Shaped], meta: DatasetMeta) -> None:
+    """Raise SchemaError unless the frame fields' dtypes and shapes fit the layout, `meta` and each other."""
     p, r = meta.positions, meta.ranges
     expected = {
         "images": (np.uint8, 4), "labels": (np.uint8, 3), "mask": (np.bool_, 3),
         "bag_index": (np.int32, 1), "stamp": (np.float64, 1), "pose": (np.float64, 2),
     }
-    actual = {"images": images, "labels": labels, "mask": mask, "bag_index": bag_index,
-              "stamp": stamp, "pose": pose}
+    n = fields["images"].shape[0] if fields["images"].shape else 0
     for name, (dtype, ndim) in expected.items():
-        array = actual[name]
-        if array.dtype != dtype or array.ndim != ndim:
+        array = fields[name]
+        if array.dtype != dtype or len(array.shape) != ndim:
             raise SchemaError(path, f"expected {np.dtype(dtype).name} with {ndim} dims, found "
                               f"{array.dtype.name} with shape {array.shape}", field=name)
-        if len(array) != n:
-            raise SchemaError(path, f"{len(array)} rows, but images has {n}", field=name)
-    if images.shape[-1] != 3:
-        raise SchemaError(path, f"expected RGB (last dim 3), found shape {images.shape}", field="images")
+        if array.shape[0] != n:
+            raise SchemaError(path, f"{array.shape[0]} rows, but images has {n}", field=name)
+    if fields["images"].shape[-1] != 3:
+        raise SchemaError(path, f"expected RGB (last dim 3), found shape {fields['images'].shape}",
+                          field="images")
     for name in ("labels", "mask"):
-        if actual[name].shape[1:] != (p, r):
+        if fields[name].shape[1:] != (p, r):
             raise SchemaError(path, f"expected (N, {p}, {r}) from distances/range_edges, found "
-                              f"{actual[name].shape}", field=name)
-    if pose.shape[1:] != (3,):
-        raise SchemaError(path, f"expected (N, 3), found {pose.shape}", field="pose")
+                              f"{fields[name].shape}", field=name)
+    if fields["pose"].shape[1:] != (3,):
+        raise SchemaError(path, f"expected (N, 3), found {fields['pose'].shape}", field="pose")
     validate_meta(path, meta)
+
+
+def validate_bag_index(path: Path, bag_index: np.ndarray, meta: DatasetMeta) -> None:
     n_bags = len(meta.bag_names)
-    if n and (bag_index.min() < 0 or bag_index.max() >= n_bags):
+    if len(bag_index) and (bag_index.min() < 0 or bag_index.max() >= n_bags):
         raise SchemaError(path, f"bag index outside 0..{n_bags - 1}", field="bag_index")
-    if np.any(labels > 1):
-        raise SchemaError(path, "labels must be 0 or 1", field="labels")
+
+
+def check_labels(path: Path, labels: np.ndarray, rows: np.ndarray | None = None) -> None:
+    """Labels are 0 or 1; any other value (a damaged file) is refused, naming the first bad file row."""
+    if not len(labels):
+        return
+    bad = np.flatnonzero((labels > 1).reshape(len(labels), -1).any(axis=1))
+    if len(bad):
+        row = int(bad[0] if rows is None else rows[bad[0]])
+        raise SchemaError(path, f"labels must be 0 or 1 (row {row} is not)", field="labels")
 
 
 def validate_meta(path: Path, meta: DatasetMeta) -> None:

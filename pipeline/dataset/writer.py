@@ -25,10 +25,13 @@ def write_dataset(
     stamp: np.ndarray,
     pose: np.ndarray,
     meta: DatasetMeta,
+    *,
+    chunk_frames: int,
 ) -> None:
     """Write a dataset atomically (temporary name, then rename) after validating it."""
     validate_arrays(path, images, labels, mask, bag_index, stamp, pose, meta)
-    with DatasetWriter(path, images.shape[1:3], meta.positions, meta.ranges) as writer:
+    with DatasetWriter(path, images.shape[1:3], meta.positions, meta.ranges,
+                       chunk_frames=chunk_frames) as writer:
         writer.append(images, labels, mask, bag_index, stamp, pose)
         writer.finish(meta)
 
@@ -38,11 +41,15 @@ class DatasetWriter:
     temporary file of its own (`pipeline.runtime.atomic`: two extracts at once do not collide); `finish(meta)`
     adds the attributes and renames it into place. Leaving the `with` block without `finish` (an
     error) removes the temporary file; a finished dataset already in place is never touched. A write
-    that fails (disk full) is one OSError naming the dataset."""
+    that fails (disk full) is one OSError naming the dataset. Every field is stored in chunks of
+    `chunk_frames` rows (`extract.chunk_frames`): the unit a training larger than memory streams."""
 
     FLUSH_FRAMES = 2048  # batches are gathered to this many frames: one HDF5 write per field, not per bag
 
-    def __init__(self, path: Path, image_size: tuple[int, int], positions: int, ranges: int) -> None:
+    def __init__(self, path: Path, image_size: tuple[int, int], positions: int, ranges: int, *,
+                 chunk_frames: int) -> None:
+        if chunk_frames < 1:
+            raise ValueError(f"chunk_frames must be >= 1, got {chunk_frames}")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         remove_stale_temps(self.path)  # of writers that were killed: a temporary name is never reused
@@ -54,14 +61,15 @@ class DatasetWriter:
         try:
             with self._writing():
                 self._file = h5py.File(self._stream, "w")
-                self._create_datasets(image_size, positions, ranges)
+                self._create_datasets(image_size, positions, ranges, chunk_frames)
         except BaseException:
             self._discard()
             raise
         self._pending: dict[str, list[np.ndarray]] = {name: [] for name in self._layout}
         self._pending_frames = 0
 
-    def _create_datasets(self, image_size: tuple[int, int], positions: int, ranges: int) -> None:
+    def _create_datasets(self, image_size: tuple[int, int], positions: int, ranges: int,
+                         chunk_frames: int) -> None:
         self._bags_seen = -1
         height, width = image_size
         self._layout: dict[str, tuple[tuple[int, ...], type]] = {
@@ -75,7 +83,7 @@ class DatasetWriter:
             # sensor noise) and gzip would take longer than the rest of extraction, and train reads them.
             compressed = name != "images"
             self._datasets[name] = self._file.create_dataset(
-                name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=(256, *shape),
+                name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=(chunk_frames, *shape),
                 compression="gzip" if compressed else None, compression_opts=4 if compressed else None,
                 shuffle=compressed)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from omegaconf import DictConfig
 
@@ -46,6 +47,17 @@ class LoopCounts:
 
 
 @dataclass(frozen=True)
+class OracleLoops:
+    """`drive.oracle_loops`: the laser oracle drives the first loops of each set (at most the set's
+    `drive.loops`), the camera's own, so the two arms are compared on the same loops; as an upper bound
+    it needs fewer of them than the camera."""
+
+    validation: int
+    test: int
+    small: int
+
+
+@dataclass(frozen=True)
 class ObstacleShares:
     """The shares of thin posts and low obstacles among a loop set's obstacles (`drive.loop_obstacles`)."""
 
@@ -69,6 +81,7 @@ class DriveSettings:
     validation_families: tuple[str, ...]  # validation loops
     arms: tuple[str, ...]
     loops: LoopCounts
+    oracle_loops: OracleLoops
     loop_obstacles: LoopObstacles
     workers: int
     mirror_average: bool
@@ -76,6 +89,7 @@ class DriveSettings:
     failures: FailureSettings
     prototype: PrototypeSettings
     video: VideoSettings
+    bags: Literal["filmed", "all", "none"]  # episodes written as MCAP bags (reports/drive/episodes/)
 
     @classmethod
     def from_group(cls, group: DictConfig) -> DriveSettings:

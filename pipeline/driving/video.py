@@ -1,34 +1,50 @@
 """Frames and MP4 files for the drive videos (thesis 4.4.4, 4.5.4): the camera frame beside the live
-prediction heatmap and a top-down map of the trajectory, written with cv2's 'mp4v' codec."""
+prediction heatmap and a top-down map of the trajectory, encoded as H.264 (yuv420p) through PyAV, the
+codec browsers, chat and pull-request tools play (OpenCV's 'mp4v' is MPEG-4 part 2, which they do not)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from fractions import Fraction
 from pathlib import Path
 from types import TracebackType
 
+import av
 import cv2
 import numpy as np
 
 from pipeline.bags.names import FrameNames, TopicNames
 from pipeline.bags.reader import read_bag
 from pipeline.learning.model_io import ExportedModel
-from pipeline.runtime.atomic import publish, remove_stale_temps, temp_path
+from pipeline.runtime.atomic import naming_file, publish, remove_stale_temps, temp_path
 from pipeline.runtime.errors import PipelineError
 
 Point = tuple[float, float]
 DriveFrame = tuple[np.ndarray, np.ndarray, tuple[float, float, float]]  # camera, grid, true (x, y, yaw)
+CODEC = "h264"           # libx264 in PyAV's own ffmpeg build
+PIXEL_FORMAT = "yuv420p"  # the chroma layout every H.264 decoder plays (it halves both sizes: even only)
+# Quality 20 keeps the heatmap's cell borders sharp; `veryfast` because the encoder shares the CPUs with
+# the stage. No mb-tree: its floating-point lookahead gave another first frame, a byte apart, in a
+# process that had just run onnxruntime and TorchScript (tests/test_video.py), and the same frames
+# must give the same file. `faststart` puts the index first so a browser plays before it has it all.
+ENCODER_OPTIONS = {"crf": "20", "preset": "veryfast", "x264-params": "mbtree=0"}
+CONTAINER_OPTIONS = {"movflags": "+faststart"}
 
 
 class Mp4Writer:
-    """Context manager writing RGB frames of one size to an MP4, atomically (renamed on success)."""
+    """Context manager writing RGB frames of one size to an H.264 MP4, atomically (renamed on success).
+
+    An odd width or height loses its last column or row (yuv420p needs even sizes); a frame of another
+    size than the first is an error, not a silently dropped frame."""
 
     def __init__(self, path: Path, fps: float) -> None:
         self.path = Path(path)
         self.fps = fps
         self.frames = 0
-        self._tmp = temp_path(self.path, keep_suffix=True)  # OpenCV picks the container by the suffix
-        self._writer: cv2.VideoWriter | None = None
+        self._tmp = temp_path(self.path)  # the container is named, not guessed from the suffix
+        self._container: av.container.OutputContainer | None = None
+        self._stream: av.video.stream.VideoStream | None = None
 
     def __enter__(self) -> Mp4Writer:
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -36,19 +52,65 @@ class Mp4Writer:
         return self
 
     def write(self, rgb: np.ndarray) -> None:
-        if self._writer is None:
-            height, width = rgb.shape[:2]
-            self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter.fourcc(*"mp4v"), self.fps,
-                                           (width, height))
-            if not self._writer.isOpened():
-                raise PipelineError(f"{self.path}: cv2 cannot open an mp4v writer")
-        self._writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+            raise ValueError(f"{self.path}: frames must be uint8 RGB (H, W, 3), got {rgb.dtype} {rgb.shape}")
+        rgb = rgb[: rgb.shape[0] // 2 * 2, : rgb.shape[1] // 2 * 2]
+        with self._errors():
+            if self._stream is None:
+                self._stream = self._open(rgb.shape[1], rgb.shape[0])
+            if (rgb.shape[1], rgb.shape[0]) != (self._stream.width, self._stream.height):
+                raise ValueError(f"{self.path}: frame {self.frames} is {rgb.shape[1]}x{rgb.shape[0]}, the "
+                                 f"video {self._stream.width}x{self._stream.height}")
+            frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
+            self._encode(frame.reformat(format=PIXEL_FORMAT))  # ffmpeg's scaler: BT.601, limited range
         self.frames += 1
+
+    def _open(self, width: int, height: int) -> av.video.stream.VideoStream:
+        if width < 2 or height < 2:
+            raise ValueError(f"{self.path}: a {width}x{height} frame is too small for {CODEC}")
+        self._container = av.open(str(self._tmp), mode="w", format="mp4", options=CONTAINER_OPTIONS)
+        stream = self._container.add_stream(CODEC, rate=Fraction(self.fps).limit_denominator(1001),
+                                            options=ENCODER_OPTIONS)
+        assert isinstance(stream, av.video.stream.VideoStream)  # a video codec's stream, for mypy
+        stream.width, stream.height, stream.pix_fmt = width, height, PIXEL_FORMAT
+        # x264's output depends on its thread count, which it would take from the CPUs this process may
+        # use at the time: one thread, the same bytes for the same frames anywhere
+        stream.codec_context.thread_count = 1
+        # what the scaler's conversion produces, tagged so that players convert it back the same way
+        context = stream.codec_context
+        context.colorspace, context.color_primaries, context.color_trc = 6, 6, 6  # BT.601 (smpte170m)
+        context.color_range = 1  # limited (16..235), the video default
+        return stream
+
+    def _encode(self, frame: av.VideoFrame | None) -> None:
+        """Encode one frame (None: flush the encoder's delayed frames) and mux what comes out."""
+        assert self._container is not None and self._stream is not None
+        for packet in self._stream.encode(frame):
+            self._container.mux(packet)
+
+    @contextmanager
+    def _errors(self) -> Iterator[None]:
+        """ffmpeg's errors name the temporary file or nothing: say which video, in one line (an OSError
+        stays one, naming the video, with its errno)."""
+        try:
+            with naming_file(self.path, self._tmp):
+                yield
+        except av.FFmpegError as exc:
+            if isinstance(exc, OSError):
+                raise
+            raise PipelineError(f"{self.path}: cannot encode the {CODEC} video ({exc})") from exc
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
-        if self._writer is not None:
-            self._writer.release()
+        try:
+            if self._container is not None:
+                with self._errors():
+                    if exc_type is None and self._stream is not None:
+                        self._encode(None)
+                    self._container.close()
+        except BaseException:
+            self._tmp.unlink(missing_ok=True)
+            raise
         if exc_type is None and self.frames:
             publish(self._tmp, self.path)
         else:
@@ -109,7 +171,7 @@ class TopDown:
 
 
 def side_by_side(*panels: np.ndarray) -> np.ndarray:
-    """Panels of possibly different heights in one row, padded to the tallest, even-sized for mp4v."""
+    """Panels of possibly different heights in one row, padded to the tallest, even-sized for yuv420p."""
     height = max(p.shape[0] for p in panels)
     padded = [np.pad(p, ((0, height - p.shape[0]), (0, 4), (0, 0)), constant_values=255) for p in panels]
     frame = np.concatenate(padded, axis=1)

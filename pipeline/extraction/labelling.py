@@ -73,20 +73,20 @@ def _label(contents: BagContents, settings: ExtractSettings, anchor: str, anchor
     anchors, dropped = time_table(anchor, streams, tol)
 
     progress = forward_progress(odometry.pose)
-    anchor_odom, sample_odom = anchors["odom"].to_numpy(), samples["odom"].to_numpy()
-    anchor_time = anchors.index.to_numpy()
+    anchor_odom, sample_odom = anchors["odom"], samples["odom"]
+    anchor_time = anchors.stamps
     # Samples from the anchor's own moment on (its synchronised scan may be slightly earlier).
-    first = np.searchsorted(samples.index.to_numpy(), anchor_time - tol, side="left")
+    first = np.searchsorted(samples.stamps, anchor_time - tol, side="left")
     index, valid = match_distances(odometry.pose[anchor_odom], progress[anchor_odom], first,
                                    odometry.pose[sample_odom], progress[sample_odom], settings.distances,
                                    settings.tolerances)
-    sample_scan = samples["scan"].to_numpy()
+    sample_scan = samples["scan"]
     labels, mask = gather_labels(table.obstacle[sample_scan], table.known[sample_scan], index, valid)
     reachable = within_recording(progress[anchor_odom], first, progress[sample_odom], settings.distances,
                                  settings.tolerances.forward)
     images = None
     if anchor == "camera" and contents.camera is not None:
-        images = contents.camera.images[anchors["camera"].to_numpy()]
+        images = contents.camera.images[anchors["camera"]]
     return LabelledRun(stamps=anchor_time, pose=odometry.pose[anchor_odom], labels=labels, mask=mask,
                        placed=valid, within_recording=reachable, images=images,
                        dropped=len(anchor_stamps) - len(anchors), dropped_by_reason=dropped,

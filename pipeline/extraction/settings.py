@@ -14,6 +14,8 @@ from pipeline.labelling.labels import Tolerances, grid_from_cfg
 from pipeline.runtime.config import build_settings, container, params_hash
 from pipeline.runtime.errors import ConfigError
 
+STORAGE_KEYS = ("chunk_frames",)  # `extract` keys of the file layout, which change no frame or label
+
 
 @dataclass(frozen=True)
 class ToleranceParams:
@@ -39,6 +41,7 @@ class ExtractParams:
     image_height: int
     val_fraction: float
     preview_frames: int
+    chunk_frames: int  # rows per HDF5 chunk of the dataset: storage only, no part of params_hash
 
     @classmethod
     def from_group(cls, group: DictConfig) -> ExtractParams:
@@ -82,7 +85,9 @@ class ExtractSettings:
 
 
 def labelling_hash(cfg: DictConfig) -> str:
-    """The dataset's `params_hash`: over the grid and the `extract` keys as one `extract` group, and the
-    robot; the same value as when the grid's keys were part of `extract`, so no dataset changes name."""
-    labelling = {"extract": {**container(cfg.grid), **container(cfg.extract)}, "robot": container(cfg.robot)}
+    """The dataset's `params_hash`: over the grid and the `extract` keys (but the layout's, `STORAGE_KEYS`)
+    as one `extract` group, and the robot; the same value as when the grid's keys were part of `extract`,
+    so no dataset changes name."""
+    extract = {k: v for k, v in container(cfg.extract).items() if k not in STORAGE_KEYS}
+    labelling = {"extract": {**container(cfg.grid), **extract}, "robot": container(cfg.robot)}
     return params_hash(OmegaConf.create(labelling), list(labelling))

@@ -50,7 +50,9 @@ def laser_grid(scan: LaserScanData, grid: LabelGrid, robot_radius: float, mount_
     dx = x[None, :] - distances[:, None]                      # (P, N) from each virtual pose
     dy = np.broadcast_to(y[None, :], dx.shape)
     columns = np.where(np.hypot(dx, dy) <= grid.threshold, grid.columns(np.arctan2(dy, dx)), -1)
-    cells = (columns[..., None] == np.arange(grid.ranges)).any(axis=1)
+    cells = np.zeros((len(distances), grid.ranges), dtype=bool)
+    position, beam = np.nonzero(columns >= 0)
+    cells[position, columns[position, beam]] = True  # a scatter: the (P, N, R) comparison took half the time
     in_corridor = (np.abs(y) < robot_radius) & (x > 0)
     first_block = x[in_corridor].min(initial=np.inf) - robot_radius
     cells[distances >= first_block] = True

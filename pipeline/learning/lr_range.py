@@ -8,11 +8,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from torch import Tensor, nn
+from torch import nn
 
 from pipeline.learning.augment import Augmenter
-from pipeline.learning.frames import BatchSampler, Frames
-from pipeline.learning.training import FitSettings, train_steps
+from pipeline.learning.frames import BatchSource
+from pipeline.learning.training import FitSettings, autocast_dtype, train_steps
 
 SMOOTHING = 0.98  # exponential moving average of the batch loss, bias-corrected
 DIVERGED = 4.0    # stop once the smoothed loss exceeds this multiple of its minimum
@@ -34,13 +34,12 @@ class LRRange:
         return float(self.lr[int(np.argmin(np.gradient(self.smoothed, np.log(self.lr))))])
 
 
-def lr_range_test(probe: nn.Module, generator: torch.Generator, frames: Frames, train_idx: Tensor,
+def lr_range_test(probe: nn.Module, generator: torch.Generator, batches: BatchSource,
                   settings: FitSettings, min_lr: float, max_lr: float, steps: int) -> LRRange:
     """Train the throw-away network `probe` for up to `steps` batches at growing rates (it is spoilt)."""
     optimizer = torch.optim.Adam(probe.parameters(), lr=min_lr)
-    sampler = BatchSampler(train_idx, settings.batch_size, generator)
-    augmenter = Augmenter(settings.augment, frames.frame_shape, settings.batch_size,
-                          generator)
+    augmenter = Augmenter(settings.augment, batches.frame_shape, settings.batch_size, generator)
+    dtype = autocast_dtype(settings.precision, batches.device)
     growth = (max_lr / min_lr) ** (1.0 / max(steps - 1, 1))
     lrs, losses, smoothed = [], [], []
     average, best = 0.0, math.inf
@@ -48,7 +47,7 @@ def lr_range_test(probe: nn.Module, generator: torch.Generator, frames: Frames, 
         lr = min_lr * growth**step
         for group in optimizer.param_groups:
             group["lr"] = lr
-        loss = train_steps(probe, optimizer, frames, sampler, augmenter, settings.loss, steps=1)
+        loss = train_steps(probe, optimizer, batches, augmenter, settings.loss, steps=1, dtype=dtype)
         average = SMOOTHING * average + (1 - SMOOTHING) * loss
         value = average / (1 - SMOOTHING ** (step + 1))
         lrs.append(lr)

@@ -1,23 +1,28 @@
 """The model contract between `train` and `evaluate`/`drive`: the model file (`model.pt`, weights and
-everything needed to rebuild the network) and the TorchScript export (`model.ts`, runs without this code).
+everything needed to rebuild the network) and its exports, which run without this code: `model.onnx`
+(ONNX, run by onnxruntime: the deployment format) and `model.ts` (TorchScript, written for one more
+release, read with a deprecation line after that; docs/model-export.md).
 
 Model file (schema `MODEL_SCHEMA_VERSION`, `torch.load(weights_only=True)` safe: tensors and primitives):
 `schema_version`, `model_config` (the `cfg.model` group), `state_dict`, `image_size` [H, W],
 `normalization` {mean, std} per RGB channel in 0..255 units, `positions` P, `ranges` R,
 `distances` (P,) m, `range_edges` (R+1,) rad (column 0 = leftmost range), `info` (training summary).
 
-Export: uint8 frames (N, H, W, 3) RGB, already resized to `image_size` -> probabilities (N, P, R);
-the same metadata travels as `meta.json` inside the file.
+Exports: uint8 frames (N, H, W, 3) RGB, already resized to `image_size` -> probabilities (N, P, R), any
+N; the same metadata travels inside the file as `meta.json` (TorchScript: an extra file; ONNX: a
+`metadata_props` entry). `load_export` reads either into one `ExportedModel`.
 """
 
 from __future__ import annotations
 
 import io
 import json
+import logging
 import pickle
 import re
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,7 +38,9 @@ from sim.grid import GridShape
 
 MODEL_SCHEMA_VERSION = 1
 MODEL_FILE = "model.pt"   # names inside the model folder (data/model/)
-EXPORT_FILE = "model.ts"
+ONNX_FILE = "model.onnx"  # the deployment export
+EXPORT_FILE = "model.ts"  # the TorchScript export, retired after one more release (docs/model-export.md)
+ONNX_INPUT, ONNX_OUTPUT = "images", "probabilities"
 MODEL_FIELDS = ("schema_version", "model_config", "state_dict", "image_size", "normalization",
                 "positions", "ranges", "distances", "range_edges")
 EXPORT_META = "meta.json"
@@ -82,12 +89,14 @@ class Predictor(nn.Module):
 
 @dataclass
 class ExportedModel(GridShape):
-    """A loaded TorchScript export with its metadata; `predict` is the one call the drive stage needs."""
+    """A loaded export with its metadata, whichever runtime runs it; `predict` is the one call the drive
+    stage needs."""
 
-    module: torch.jit.ScriptModule
+    run: Callable[[np.ndarray], np.ndarray]  # contiguous uint8 (N, H, W, 3) -> float32 (N, P, R)
     image_size: tuple[int, int]
     distances: np.ndarray
     range_edges: np.ndarray
+    runtime: str  # "onnxruntime" or "torchscript"
 
     def predict(self, images: np.ndarray, mirror_average: bool = False) -> np.ndarray:
         """uint8 RGB frames (N, H, W, 3) or one frame (H, W, 3), already at `image_size`, to
@@ -103,8 +112,7 @@ class ExportedModel(GridShape):
                              f"{self.image_size[1]}, 3), got {batch.dtype} {batch.shape}")
         if mirror_average:
             batch = np.concatenate([batch, batch[:, :, ::-1]])
-        with torch.inference_mode():
-            probs = self.module(torch.from_numpy(np.ascontiguousarray(batch))).numpy()
+        probs = self.run(np.ascontiguousarray(batch))
         if mirror_average:
             half = len(probs) // 2
             probs = (probs[:half] + probs[half:, :, ::-1]) / 2
@@ -150,23 +158,83 @@ def load_model(path: Path, device: str | torch.device = "cpu") -> TrainedModel:
     )
 
 
-def export_torchscript(path: Path, model: TrainedModel) -> None:
-    """Script the CPU predictor (uint8 frames in, probabilities out) with its metadata embedded."""
+def _cpu_predictor(model: TrainedModel) -> Predictor:
+    """A fresh CPU copy of the network in eval mode, wrapped to take uint8 frames: what both exports run."""
     net = build_model(model.model_config, model.positions, model.ranges, model.image_size,
                       model.mean, model.std)
     net.load_state_dict({k: v.detach().cpu() for k, v in model.net.state_dict().items()})
+    return Predictor(net.eval()).eval()
+
+
+def export_torchscript(path: Path, model: TrainedModel) -> None:
+    """Script the CPU predictor (uint8 frames in, probabilities out) with its metadata embedded."""
     extra = {EXPORT_META: json.dumps(model.metadata())}
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", JIT_DEPRECATION, DeprecationWarning)
-        scripted = torch.jit.script(Predictor(net.eval()))
+        scripted = torch.jit.script(_cpu_predictor(model))
         _atomic(path, lambda buffer: torch.jit.save(scripted, buffer, _extra_files=extra))
 
 
-def load_export(path: Path) -> ExportedModel:
-    """Load `model.ts` on CPU and validate its embedded metadata (schema version, label grid)."""
+def export_onnx(path: Path, model: TrainedModel) -> None:
+    """Export the CPU predictor to ONNX with a dynamic batch axis and the metadata as `metadata_props`.
+
+    torch.export (`dynamo=True`) traces it: the legacy TorchScript-based exporter is deprecated in torch
+    2.13 and refuses the residual network's AdaptiveAvgPool2d whenever the feature map is not a multiple
+    of `head_grid` (a 40x32 frame), which torch.export lowers to plain ONNX ops."""
+    import onnx  # the exporters' own dependencies: only the train stage needs them
+
+    # two frames: torch.export specialises a dimension it sees as 1, the batch must stay symbolic
+    example = torch.zeros((2, *model.image_size, 3), dtype=torch.uint8)
+    with _quiet_onnx_exporter():
+        program = torch.onnx.export(
+            _cpu_predictor(model), (example,), dynamo=True, input_names=[ONNX_INPUT],
+            output_names=[ONNX_OUTPUT], dynamic_shapes={"images": {0: torch.export.Dim("batch")}},
+            verbose=False)
+    if program is None:  # only the legacy exporter writes to a file and returns nothing
+        raise RuntimeError("torch.onnx.export returned no program")
+    proto = program.model_proto
+    onnx.helper.set_model_props(proto, {EXPORT_META: json.dumps(model.metadata())})
+    _atomic(path, lambda buffer: buffer.write(proto.SerializeToString()))
+
+
+@contextmanager
+def _quiet_onnx_exporter() -> Iterator[None]:
+    """The exporter logs a warning per torchvision operator it cannot register (torchvision is not a
+    dependency) and torch.export a FutureWarning of its own internals: noise in the train log."""
+    logger = logging.getLogger("torch.onnx")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", r".*LeafSpec", FutureWarning)
+            yield
+    finally:
+        logger.setLevel(level)
+
+
+def load_export(path: Path, threads: int | None = None) -> ExportedModel:
+    """Load an export on CPU and validate its embedded metadata (schema version, label grid).
+
+    `path` is `model.onnx`, `model.ts`, or the model folder (then `model.onnx`, else `model.ts`). A
+    TorchScript export with no `model.onnx` beside it comes from a release before ONNX and is read with
+    a FutureWarning: the next releases stop writing it. `threads` (onnxruntime's) defaults to torch's
+    current count, so a stage's `torch.set_num_threads` governs both runtimes alike."""
     path = Path(path)
+    if path.is_dir():
+        path = path / ONNX_FILE if (path / ONNX_FILE).exists() else path / EXPORT_FILE
     if not path.exists():
         raise SchemaError(path, "model export not found; run the train stage first")
+    if path.suffix == ".onnx":
+        return _load_onnx(path, torch.get_num_threads() if threads is None else threads)
+    export = _load_torchscript(path)  # a damaged file is one error line, not a warning and an error
+    if not (path.parent / ONNX_FILE).exists():
+        warnings.warn(f"{path}: a TorchScript export from a release before ONNX; it is read for now, but "
+                      f"TorchScript support ends (docs/model-export.md): re-run the train stage to write "
+                      f"{ONNX_FILE}", FutureWarning, stacklevel=2)
+    return export
+
+
+def _load_torchscript(path: Path) -> ExportedModel:
     extra = {EXPORT_META: ""}
     try:
         with warnings.catch_warnings():
@@ -177,8 +245,50 @@ def load_export(path: Path) -> ExportedModel:
     if not extra[EXPORT_META]:
         raise SchemaError(path, "no embedded metadata; not an export of pipeline.train", field=EXPORT_META)
     meta = _validated(path, json.loads(extra[EXPORT_META]), weights=False)
-    return ExportedModel(module=module.eval(), image_size=tuple(meta["image_size"]),
-                         distances=np.asarray(meta["distances"]), range_edges=np.asarray(meta["range_edges"]))
+    module.eval()
+
+    def run(batch: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            return module(torch.from_numpy(batch)).numpy()
+
+    return _exported(meta, run, "torchscript")
+
+
+def _load_onnx(path: Path, threads: int) -> ExportedModel:
+    import onnxruntime as ort  # imported on use: the TorchScript path and the model file need none of it
+
+    options = ort.SessionOptions()
+    options.intra_op_num_threads, options.inter_op_num_threads = max(1, threads), 1
+    options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    options.use_deterministic_compute = True  # the same frames, the same probabilities, run after run
+    options.log_severity_level = 3  # errors only: its warnings name graph internals, not the user's file
+    try:
+        session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    except Exception as exc:  # onnxruntime raises its own Fail/InvalidProtobuf/... for a damaged file
+        raise SchemaError(path, f"not a readable ONNX export ({_first_line(exc)})") from exc
+    text = session.get_modelmeta().custom_metadata_map.get(EXPORT_META)
+    if not text:
+        raise SchemaError(path, "no embedded metadata; not an export of pipeline.train", field=EXPORT_META)
+    meta = _validated(path, json.loads(text), weights=False)
+    inputs, outputs = session.get_inputs(), session.get_outputs()
+    height, width = meta["image_size"]
+    if (len(inputs) != 1 or inputs[0].type != "tensor(uint8)" or inputs[0].shape[1:] != [height, width, 3]
+            or len(outputs) != 1 or outputs[0].shape[1:] != [meta["positions"], meta["ranges"]]):
+        raise SchemaError(path, f"the graph takes {[(i.type, i.shape) for i in inputs]} and gives "
+                          f"{[o.shape for o in outputs]}, not uint8 (N, {height}, {width}, 3) -> "
+                          f"(N, {meta['positions']}, {meta['ranges']}) as its metadata says", field="graph")
+    name = inputs[0].name
+
+    def run(batch: np.ndarray) -> np.ndarray:
+        return session.run(None, {name: batch})[0]
+
+    return _exported(meta, run, "onnxruntime")
+
+
+def _exported(meta: dict[str, Any], run: Callable[[np.ndarray], np.ndarray], runtime: str) -> ExportedModel:
+    return ExportedModel(run=run, image_size=tuple(meta["image_size"]),
+                         distances=np.asarray(meta["distances"]), range_edges=np.asarray(meta["range_edges"]),
+                         runtime=runtime)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -206,7 +316,7 @@ def _validated(path: Path, payload: Any, weights: bool = True) -> dict[str, Any]
     return payload
 
 
-def _atomic(path: Path, serialize: Callable[[io.BytesIO], None]) -> None:
+def _atomic(path: Path, serialize: Callable[[io.BytesIO], object]) -> None:
     """Serialize into memory, then write the bytes atomically: torch's own writers turn a full disk
     into an opaque RuntimeError, a plain write gives the OSError that names the file."""
     buffer = io.BytesIO()

@@ -1,5 +1,6 @@
-"""The training loop: masked-loss Adam steps on augmented random batches, validation after every epoch,
-and the weights of the best validation epoch kept (the test split is never seen here)."""
+"""The training loop: masked-loss Adam steps on augmented random batches (from memory or streamed from
+the file, a `BatchSource`), validation after every epoch, and the weights of the best validation epoch kept
+(the test split is never seen here)."""
 
 from __future__ import annotations
 
@@ -15,12 +16,13 @@ from torch import Tensor, nn
 
 from pipeline.evaluation.auc import mean_auc
 from pipeline.learning.augment import Augmentation, Augmenter
-from pipeline.learning.frames import BatchSampler, Frames
+from pipeline.learning.frames import BatchSource, Frames
 from pipeline.learning.losses import masked_loss
 from pipeline.learning.models import to_chw_float
 
 SELECTIONS = ("val_loss", "val_auc")
 SCHEDULES = ("constant", "cosine")
+PRECISIONS = ("auto", "fp32", "bf16")
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,7 @@ class FitSettings:
     select_on: str
     augment: Augmentation
     eval_batch_size: int
+    precision: str             # auto | fp32 | bf16: the forward passes' (autocast_dtype)
 
 
 @dataclass
@@ -76,16 +79,45 @@ def lr_scheduler(optimizer: torch.optim.Optimizer, schedule: str,
     return None
 
 
-def train_steps(net: nn.Module, optimizer: torch.optim.Optimizer, frames: Frames, sampler: BatchSampler,
+def native_bf16(device: torch.device) -> bool:
+    """Whether `device` computes bf16 in hardware: CUDA from Ampere on, a CPU with AMX or AVX-512 BF16.
+    Elsewhere bf16 is emulated and slower than fp32."""
+    if device.type == "cuda":
+        return bool(torch.cuda.is_bf16_supported())
+    checks = ("_is_amx_tile_supported", "_is_avx512_bf16_supported")  # torch.cpu's, private but stable
+    return any(bool(getattr(torch.cpu, check, lambda: False)()) for check in checks)
+
+
+def autocast_dtype(precision: str, device: torch.device) -> torch.dtype | None:
+    """The autocast type of the forward passes: bf16 when asked, or with `auto` where the device computes
+    it natively (1.7x the fp32 training step on this project's AMX CPU, docs/performance.md); None:
+    fp32. Weights, gradients, the optimizer and the loss stay fp32 either way."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision {precision!r}; expected one of {PRECISIONS}")
+    wanted = precision == "bf16" or (precision == "auto" and native_bf16(device))
+    return torch.bfloat16 if wanted else None
+
+
+def forward(net: nn.Module, images: Tensor, dtype: torch.dtype | None) -> Tensor:
+    """`net(images)` under autocast to `dtype` (None: plain fp32), as fp32 logits."""
+    if dtype is None:
+        return net(images)
+    with torch.autocast(images.device.type, dtype=dtype):
+        return net(images).float()
+
+
+def train_steps(net: nn.Module, optimizer: torch.optim.Optimizer, batches: BatchSource,
                 augmenter: Augmenter, loss_kind: str, steps: int,
                 on_step: Callable[[int], object] = lambda n: None,
-                scheduler: torch.optim.lr_scheduler.LRScheduler | None = None) -> float:
-    """`steps` optimizer steps; returns the mean batch loss (synchronized once, not per step)."""
+                scheduler: torch.optim.lr_scheduler.LRScheduler | None = None,
+                dtype: torch.dtype | None = None) -> float:
+    """`steps` optimizer steps, the forward passes autocast to `dtype` (None: fp32); returns the mean batch
+    loss (synchronized once, not per step)."""
     net.train()
-    total = torch.zeros((), device=frames.images.device)
+    total = torch.zeros((), device=batches.device)
     for _ in range(steps):
-        images, labels, mask = augmenter(*frames.batch(sampler.next()))
-        loss = masked_loss(net(images), labels, mask, loss_kind)
+        images, labels, mask = augmenter(*batches.next())
+        loss = masked_loss(forward(net, images, dtype), labels, mask, loss_kind)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
@@ -96,18 +128,21 @@ def train_steps(net: nn.Module, optimizer: torch.optim.Optimizer, frames: Frames
     return float(total) / max(steps, 1)
 
 
-def predict_logits(net: nn.Module, frames: Frames, indices: Tensor, batch_size: int) -> Tensor:
+def predict_logits(net: nn.Module, frames: Frames, indices: Tensor, batch_size: int,
+                   dtype: torch.dtype | None = None) -> Tensor:
     """Logits (n, P, R) of the frames `indices`, in eval mode, without augmentation."""
     net.eval()
     with torch.inference_mode():
         starts = range(0, len(indices), batch_size)
-        return torch.cat([net(to_chw_float(frames.images[indices[s:s + batch_size]])) for s in starts])
+        return torch.cat([forward(net, to_chw_float(frames.images[indices[s:s + batch_size]]), dtype)
+                          for s in starts])
 
 
 def validate(net: nn.Module, frames: Frames, indices: Tensor, settings: FitSettings,
              want_auc: bool) -> tuple[float, float]:
     """Masked loss over the whole split (one mean over all its known labels), and its mean cell AUC."""
-    logits = predict_logits(net, frames, indices, settings.eval_batch_size)
+    logits = predict_logits(net, frames, indices, settings.eval_batch_size,
+                            autocast_dtype(settings.precision, frames.images.device))
     labels, mask = frames.labels[indices], frames.mask[indices]
     loss = float(masked_loss(logits, labels, mask, settings.loss))
     if not want_auc:
@@ -115,26 +150,26 @@ def validate(net: nn.Module, frames: Frames, indices: Tensor, settings: FitSetti
     return loss, mean_auc(logits.sigmoid().cpu().numpy(), labels.cpu().numpy(), mask.cpu().numpy())
 
 
-def fit(net: nn.Module, frames: Frames, train_idx: Tensor, val_idx: Tensor, settings: FitSettings,
+def fit(net: nn.Module, batches: BatchSource, val_frames: Frames, val_idx: Tensor, settings: FitSettings,
         generator: torch.Generator, on_step: Callable[[int], object] = lambda n: None,
         on_epoch: Callable[[EpochRecord], None] = lambda r: None) -> FitResult:
-    """Train for `epochs` x `steps_per_epoch` batches; keep the epoch best by `select_on` on val
+    """Train for `epochs` x `steps_per_epoch` batches of `batches` (drawing from `generator`, as the
+    augmentation does); keep the epoch best by `select_on` on the frames `val_idx` of `val_frames`
     (a NaN score, e.g. no val cell with both classes, never counts as an improvement)."""
     optimizer = torch.optim.Adam(net.parameters(), lr=settings.lr)
     scheduler = lr_scheduler(optimizer, settings.lr_schedule, settings.epochs * settings.steps_per_epoch)
-    sampler = BatchSampler(train_idx, settings.batch_size, generator)
-    augmenter = Augmenter(settings.augment, frames.frame_shape, settings.batch_size,
-                          generator)
+    augmenter = Augmenter(settings.augment, batches.frame_shape, settings.batch_size, generator)
     by_auc = settings.select_on == "val_auc"
+    dtype = autocast_dtype(settings.precision, batches.device)
     history: list[EpochRecord] = []
     best_score, best_epoch, best_state = -math.inf, 0, {}
     seconds = 0.0
     for epoch in range(1, settings.epochs + 1):
         start = time.perf_counter()
-        train_loss = train_steps(net, optimizer, frames, sampler, augmenter, settings.loss,
-                                 settings.steps_per_epoch, on_step, scheduler)
+        train_loss = train_steps(net, optimizer, batches, augmenter, settings.loss,
+                                 settings.steps_per_epoch, on_step, scheduler, dtype)
         seconds += time.perf_counter() - start
-        val_loss, val_auc = validate(net, frames, val_idx, settings, want_auc=by_auc)
+        val_loss, val_auc = validate(net, val_frames, val_idx, settings, want_auc=by_auc)
         record = EpochRecord(epoch, train_loss, val_loss, val_auc)
         history.append(record)
         score = val_auc if by_auc else -val_loss

@@ -76,6 +76,12 @@ def parse_experiments(exp_show: list[dict[str, Any]]) -> list[Experiment]:
     return experiments or workspace
 
 
+def baseline_experiment(exp_show: list[dict[str, Any]]) -> Experiment | None:
+    """The commit the workspace and its experiments start from (HEAD), as `dvc exp diff` compares
+    against; None when there is no commit with data."""
+    return next((e for e in parse_experiments(exp_show) if e.is_baseline and e.rev != "workspace"), None)
+
+
 def _experiment(entry: dict[str, Any], is_baseline: bool) -> list[Experiment]:
     data = entry.get("data")
     if not data or entry.get("error"):

@@ -1,6 +1,8 @@
-"""The report as data: sections of paragraphs, tables, figures and notes, rendered to Markdown and LaTeX.
+"""The report as data: sections of paragraphs, tables, figures and notes, rendered to Markdown, LaTeX
+and HTML.
 
-Building the content once and rendering it twice keeps report.md and report.tex saying the same thing.
+Building the content once and rendering it three times keeps report.md, .tex and .html saying the same
+thing in the same order.
 """
 
 from __future__ import annotations
@@ -58,6 +60,7 @@ class Section:
     title: str
     blocks: list[Block] = field(default_factory=list)
     subsections: list[Section] = field(default_factory=list)
+    new_page: bool = False  # a top-level section printed from a new page (LaTeX, printed HTML)
 
 
 def render_section(section: Section, depth: int, heading: Callable[[str, int], str],

@@ -57,14 +57,14 @@ def escape_latex(text: str) -> str:
 def render_latex(document: Document) -> str:
     lines = [
         _PREAMBLE,
-        rf"\title{{{escape_latex(document.title)}}}",
-        r"\author{}",
-        r"\date{}",
+        rf"\hypersetup{{pdftitle={{{escape_latex(document.title)}}}}}",
         r"\begin{document}",
-        r"\maketitle",
+        # a title line, not \maketitle's title block: the summary has to fit on the first page
+        rf"\begin{{center}}\LARGE {escape_latex(document.title)}\end{{center}}",
         "",
     ]
     for section in document.sections:
+        lines += [r"\clearpage"] if section.new_page else []
         lines += render_section(section, 0, _heading, _block)
     lines.append(r"\end{document}")
     return "\n".join(lines) + "\n"

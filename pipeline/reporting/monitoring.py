@@ -21,7 +21,7 @@ _SPEEDUPS = {
     "extract": "lower grid.positions or the image size; extraction is per frame and per position",
     "train": "lower train.steps_per_epoch or train.epochs, or train on a GPU (train.device)",
     "evaluate": "lower evaluate.bootstrap, the resamples behind the AUC intervals",
-    "drive": "lower drive.loops.test or drive.loops.validation, or drive only some drive.arms",
+    "drive": "lower drive.loops or drive.oracle_loops, drive only some drive.arms, or use executor=ray",
 }
 
 

@@ -25,19 +25,18 @@ PARAMETER_GROUPS = (
 _INLINE_LIST_LENGTH = 6  # longer lists get their own table or are only counted
 # The evaluation's split blocks and the headline mean AUC key of each (its interval: the key + `_ci95`).
 _EVALUATION_SPLITS = {"val": "mean_auc_val", "test_unknown": "test_unknown_auc_mean"}
-_DRIVE_SETS = {"test": ("test loops", ("camera", "oracle", "blind")),  # blind drives test loops only
-               "small": ("small-obstacle loops (thin posts, low obstacles)", ("camera", "oracle")),
-               "val": ("validation loops", ("camera", "oracle"))}
+# The loop sets the drive stage drives: their names in prose and the arms that drive them.
+DRIVE_SETS = {"test": ("test loops", ("camera", "oracle", "blind")),  # blind drives test loops only
+              "small": ("small-obstacle loops (thin posts, low obstacles)", ("camera", "oracle")),
+              "val": ("validation loops", ("camera", "oracle"))}
 # The drive metrics of one loop set and arm (`test_camera_success_rate_dense`); table.csv has them all.
-_DRIVE_KEY = re.compile(rf"^({'|'.join(_DRIVE_SETS)})_(camera|oracle|blind)_")
-
-
-def identity_section(identity: Sequence[tuple[str, str]]) -> Section:
-    return Section("Run", [Table(["", "value"], [list(item) for item in identity])])
+_DRIVE_KEY = re.compile(rf"^({'|'.join(DRIVE_SETS)})_(camera|oracle|blind)_")
+_SUCCESS_KEY = re.compile(rf"{_DRIVE_KEY.pattern}success_rate(_[a-z0-9]+)?$")
 
 
 def parameters_section(cfg: DictConfig) -> Section:
-    """Every parameter of the run, grouped as in params.yaml; top-level values (the seed) come first."""
+    """Every parameter of the run, grouped as in params.yaml; top-level values (the seed) come first.
+    The report's appendix: the results come before it."""
     params = container(cfg)
     top_level = {key: value for key, value in params.items() if not isinstance(value, dict)}
     groups = [g for g in PARAMETER_GROUPS if g in params] + sorted(
@@ -47,7 +46,7 @@ def parameters_section(cfg: DictConfig) -> Section:
     subsections = [
         Section(group, [_key_value_table(flatten(params[group]), "parameter")]) for group in groups
     ]
-    return Section("Parameters", blocks, subsections)
+    return Section("Appendix: parameters", blocks, subsections, new_page=True)
 
 
 def dataset_section(outputs: RunOutputs) -> Section:
@@ -217,15 +216,15 @@ def _auc_summary(metrics: dict[str, Any]) -> Table:
         if split not in _split_blocks(metrics):
             continue
         block = metrics[split]
-        worst = _with_interval(metrics.get(f"{split}_min_row_auc"), block.get("min_row_auc_ci95"))
+        worst = with_interval(metrics.get(f"{split}_min_row_auc"), block.get("min_row_auc_ci95"))
         where = block.get("min_row_distance_m")
-        rows.append([split, "all", _with_interval(metrics.get(mean_key), metrics.get(f"{mean_key}_ci95")),
+        rows.append([split, "all", with_interval(metrics.get(mean_key), metrics.get(f"{mean_key}_ci95")),
                      fmt(block.get("groups")), fmt(block.get("frames")),
                      f"{worst} at {fmt(where)} m" if where is not None else worst,
                      fmt(block.get("nan_cells"))])
         families = block.get("per_family") or {}
         if len(families) > 1:
-            rows += [[split, family, _with_interval(f.get("auc_mean"), f.get("auc_mean_ci95")),
+            rows += [[split, family, with_interval(f.get("auc_mean"), f.get("auc_mean_ci95")),
                       fmt(f.get("groups")), fmt(f.get("frames")), "", ""]
                      for family, f in sorted(families.items())]
     header = ["split", "family", "mean AUC [95% interval]", "worlds", "frames", "worst distance row",
@@ -251,7 +250,7 @@ def _auc_per(metrics: dict[str, Any], axis: str) -> Table:
     else:
         index_header, index = [f"{axis} index"], [[str(i)] for i in range(count)]
     header = [*index_header, *(f"AUC {split}" for split in splits)]
-    rows = [[*index[i], *(_with_interval(*per_split[split][i]) for split in splits)] for i in range(count)]
+    rows = [[*index[i], *(with_interval(*per_split[split][i]) for split in splits)] for i in range(count)]
     return Table(header, rows, f"AUC per {axis} [95% interval]")
 
 
@@ -263,7 +262,7 @@ def _split_blocks(metrics: dict[str, Any]) -> list[str]:
     return splits
 
 
-def _with_interval(value: Any, interval: Any) -> str:
+def with_interval(value: Any, interval: Any) -> str:
     if isinstance(interval, list) and len(interval) == 2 and None not in interval:
         return f"{fmt(value)} [{fmt(interval[0])}, {fmt(interval[1])}]"
     return fmt(value)
@@ -308,18 +307,25 @@ def _records_table(records: list[dict[str, Any]], caption: str) -> Table:
     return Table(header, [[fmt(row.get(key)) for key in header] for row in rows], caption)
 
 
-def _drive_success_tables(metrics: dict[str, Any]) -> list[Block]:
-    """Per loop set: one row per family (and all), one column per arm, each success rate [95% interval]."""
-    rates: dict[tuple[str, str, str], str] = {}
+def drive_success_rates(metrics: dict[str, Any]) -> dict[tuple[str, str, str], tuple[Any, Any]]:
+    """(loop set, arm, family or `all`) -> (closed-loop success rate, its 95 % interval or None), from
+    the drive metrics (`test_camera_success_rate_dense` and its `_ci95`)."""
+    rates = {}
     for key, value in metrics.items():
-        match = re.match(rf"{_DRIVE_KEY.pattern}success_rate(_[a-z0-9]+)?$", key)
+        match = _SUCCESS_KEY.match(key)
         if match and match.group(3) != "_ci95":
             loops, arm, family = match.group(1), match.group(2), (match.group(3) or "_all")[1:]
-            rates[(loops, arm, family)] = _with_interval(value, metrics.get(f"{key}_ci95"))
+            rates[(loops, arm, family)] = (value, metrics.get(f"{key}_ci95"))
+    return rates
+
+
+def _drive_success_tables(metrics: dict[str, Any]) -> list[Block]:
+    """Per loop set: one row per family (and all), one column per arm, each success rate [95% interval]."""
+    rates = {group: with_interval(*rate) for group, rate in drive_success_rates(metrics).items()}
     if not rates:
         raise KeyError("no `<set>_<arm>_success_rate_<family>` metric in the drive metrics")
     tables: list[Block] = []
-    for loops, (name, arms) in _DRIVE_SETS.items():
+    for loops, (name, arms) in DRIVE_SETS.items():
         families = [f for f in dict.fromkeys(f for (s, _, f) in rates if s == loops) if f != "all"]
         if not families:
             tables.append(Note(f"No {name} were driven."))

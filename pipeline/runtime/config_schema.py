@@ -69,12 +69,15 @@ RANGES: dict[str, Range] = {
     "acquire.bags_per_world": AT_LEAST_ONE,
     "acquire.empty_every": COUNT,         # 0: no empty runs
     "drive.loops.*": COUNT,               # loops per family; 0: none of that set
+    "drive.oracle_loops.*": COUNT,        # the first loops of each set the oracle drives too
     "drive.loop_obstacles.*.*": PROBABILITY,  # shares of posts and low obstacles (their sum checked by plan)
     "drive.failures.head_on_deg": Range(0, 180),
     "drive.failures.near_m": POSITIVE,
     "drive.failures.free_below": PROBABILITY,
     "drive.failures.stuck_progress_m": NON_NEGATIVE,
     "drive.pair_every": AT_LEAST_ONE,
+    "executor.ray.num_cpus": POSITIVE,    # CPUs per Ray task (fractions allowed)
+    "executor.ray.max_retries": COUNT,
     "world.obstacles.prism_sides[]": Range(3),
     "world.obstacles.*[]": POSITIVE,     # metres: radii, sides, heights ([lo, hi]; WorldSpec checks lo <= hi)
     "*fov_deg": Range(0, 360, low_open=True),
@@ -86,6 +89,7 @@ RANGES: dict[str, Range] = {
     "*.loops": COUNT,
     "*workers": COUNT,
     "*max_collisions": COUNT,
+    "extract.chunk_frames": AT_LEAST_ONE,
     "*frames": COUNT,
     "*.obstacle_count[]": COUNT,
     "*.distractors.*[]": COUNT,

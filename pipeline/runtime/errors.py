@@ -64,3 +64,8 @@ class NoUsableInputError(PipelineError):
 
 class SimulationError(PipelineError):
     """The simulator could not produce what was asked (e.g. no valid world for a seed)."""
+
+
+class ExecutorError(PipelineError):
+    """The executor cannot run the jobs: Ray missing or unreachable, or a job's worker died more times
+    than it is retried."""

@@ -66,7 +66,7 @@ class Motion:
         """MoveTowardsGoal: turn by eq. 11; move only once roughly facing the goal, because the
         camera sees only ahead and a turn in place cannot hit anything."""
         error = bearing(pose, goal)
-        angular = float(np.clip(self.gain * error, -self.max_angular, self.max_angular))
+        angular = max(-self.max_angular, min(self.max_angular, self.gain * error))  # np.clip: 15 us a float
         cruise = min(self.speed if speed is None else speed, self.max_linear)
         linear = cruise * max(0.0, 1.0 - abs(error) / self.heading_gate)
         return Command(linear, angular)

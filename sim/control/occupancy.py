@@ -61,10 +61,16 @@ class OccupancyMap:
         self.size = math.ceil(params.extent / params.cell)
         self.log_odds = np.zeros((self.size, self.size), np.float32)
         self._occupied: np.ndarray | None = None
+        # Cells [i0, i1) x [j0, j1) hold every one an `add` changed since the reset: the others keep the
+        # value of none seen, so `occupied` looks inside alone, and `add` clips only the cells it changed
+        # once the first add clipped them all. The same numbers as a pass over the whole map, at a tenth.
+        self._box: tuple[int, int, int, int] | None = None
+        self._clipped = False
 
     def reset(self) -> None:
         self.log_odds[:] = 0.0
         self._occupied = None
+        self._box, self._clipped = None, False
 
     def add(self, grid: np.ndarray, pose: Pose2D) -> None:
         near = grid[self.rows]
@@ -82,10 +88,24 @@ class OccupancyMap:
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         x = pose.x + c * self.tip_x - s * self.tip_y
         y = pose.y + s * self.tip_x + c * self.tip_y
+        changed = []
         for cells, change in ((miss, -self.params.miss), (hit, self.params.hit)):
             i, j = self._index(x[cells], y[cells])
             np.add.at(self.log_odds, (i, j), change)
-        np.clip(self.log_odds, *self.params.bounds, out=self.log_odds)
+            changed.append((i, j))
+        i, j = (np.concatenate(index) for index in zip(*changed, strict=True))
+        low, high = self.params.bounds
+        if not self._clipped:  # the first add since the reset: every cell, as bounds may exclude 0
+            np.clip(self.log_odds, low, high, out=self.log_odds)
+            self._clipped = True
+        else:  # the others were clipped before and left unchanged since
+            self.log_odds[i, j] = np.clip(self.log_odds[i, j], low, high)
+        if len(i):
+            box = (int(i.min()), int(i.max()) + 1, int(j.min()), int(j.max()) + 1)
+            if self._box is not None:
+                i0, i1, j0, j1 = self._box
+                box = (min(i0, box[0]), max(i1, box[1]), min(j0, box[2]), max(j1, box[3]))
+            self._box = box
         self._occupied = None
 
     def _index(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -99,7 +119,13 @@ class OccupancyMap:
     def occupied(self) -> np.ndarray:
         """(N, 2) odometry-frame centres of the occupied cells."""
         if self._occupied is None:
-            i, j = np.nonzero(self.log_odds > self.params.occupied)
+            low, high = self.params.bounds
+            unseen = np.float32(min(max(0.0, low), high) if self._clipped else 0.0)  # a cell no add changed
+            i0, i1, j0, j1 = self._box or (0, 0, 0, 0)
+            if unseen > self.params.occupied:  # those cells count too: the whole map
+                i0, i1, j0, j1 = 0, self.size, 0, self.size
+            i, j = np.nonzero(self.log_odds[i0:i1, j0:j1] > self.params.occupied)
+            i, j = i + i0, j + j0  # row-major in the box is row-major in the map: the same order
             half = self.size / 2
             self._occupied = np.stack([(i - half + 0.5), (j - half + 0.5)], axis=1) * self.params.cell
         return self._occupied

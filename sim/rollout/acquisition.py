@@ -3,6 +3,8 @@ floor) and records straight runs from P_s to P_g (`sim.rollout.recorder` runs it
 
 `AcquisitionMachine.step` sees only an `Observation` (odometry pose, the scan's beam points, whether
 the last move was refused) and returns a `MachineCommand`, so its transitions are testable without PyBullet.
+A scan may be a `DeferredScan`: cast only as far as the step reads it (the search reads L_0 alone until
+conditions (1)-(2) hold), so the ticks whose decision needs no beam points cast none.
 Navigation runs on the odometry pose, like the real robot: P_s and P_g live in the odom frame, and
 the drift is small enough (see conf/robot) that the true path stays straight within 2 cm over D.
 """
@@ -14,12 +16,13 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import ClassVar
+from typing import ClassVar, Protocol
 
 import numpy as np
 
 from sim.geometry import (
     Goal,
+    axis_goal,
     beam_points,
     corridor_length,
     corridor_lengths,
@@ -61,6 +64,11 @@ class State(IntEnum):
     FIND_EMPTY = 6
 
 
+def l0_beam(angles: np.ndarray) -> int:
+    """L_0's beam: the one closest to the longitudinal axis, `angles` in the base frame."""
+    return int(np.argmin(np.abs(angles)))
+
+
 @dataclass(frozen=True)
 class ScanView:
     """A scan as the controller needs it: beam end points in the base frame and L_0's range."""
@@ -73,14 +81,58 @@ class ScanView:
     def from_ranges(cls, ranges: np.ndarray, angles: np.ndarray) -> ScanView:
         """`angles` in the base frame; L_0 is the beam closest to the longitudinal axis."""
         x, y = beam_points(ranges, angles)
-        return cls(x, y, float(ranges[int(np.argmin(np.abs(angles)))]))
+        return cls(x, y, float(ranges[l0_beam(angles)]))
+
+
+class Scan(Protocol):
+    """What the machine reads of a scan: `ScanView` or `DeferredScan`."""
+
+    @property
+    def x(self) -> np.ndarray: ...
+    @property
+    def y(self) -> np.ndarray: ...
+    @property
+    def l0(self) -> float: ...
+
+
+class DeferredScan:
+    """A scan due this tick, cast when first read: `l0` through `beam` (L_0's beam alone) until the
+    beam points are read, `x`/`y` through `ranges` (every beam, once). Both must give the same numbers
+    (`sim.simulator.PendingScan`), so what is read never depends on what was read before."""
+
+    def __init__(self, ranges: Callable[[], np.ndarray], beam: Callable[[int], float], angles: np.ndarray,
+                 l0_index: int) -> None:
+        self._ranges, self._beam, self._angles, self._l0_index = ranges, beam, angles, l0_index
+        self._view: ScanView | None = None
+        self._l0: float | None = None
+
+    def view(self) -> ScanView:
+        if self._view is None:
+            self._view = ScanView.from_ranges(self._ranges(), self._angles)
+        return self._view
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.view().x
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.view().y
+
+    @property
+    def l0(self) -> float:
+        if self._view is not None:
+            return self._view.l0
+        if self._l0 is None:
+            self._l0 = self._beam(self._l0_index)
+        return self._l0
 
 
 @dataclass(frozen=True)
 class Observation:
     time: float
     pose: Pose2D  # odometry
-    scan: ScanView | None = None  # None: no scan this tick
+    scan: Scan | None = None  # None: no scan this tick
     blocked: bool = False  # the previous move was refused
 
 
@@ -207,7 +259,10 @@ class AcquisitionMachine:
             return self._search()
         scan = obs.scan
         p = self.params
-        self._goal = find_goal(scan.l0, scan.x, scan.y, p.recording_distance, p.safe_d, self.passage_width)
+        self._goal = None  # conditions (1)-(2) first: where L_0 fails them, no other beam is read
+        if axis_goal(scan.l0, p.recording_distance, p.safe_d) is not None:
+            self._goal = find_goal(scan.l0, scan.x, scan.y, p.recording_distance, p.safe_d,
+                                   self.passage_width)
         if self._goal is not None:
             self._enter(State.COMPUTE_START, obs)
             return None
@@ -233,7 +288,7 @@ class AcquisitionMachine:
         self._enter(State.DRIVE_TO_START, obs)
         return None
 
-    def _front_blocked(self, scan: ScanView | None) -> bool:
+    def _front_blocked(self, scan: Scan | None) -> bool:
         """While recording: the robot's own width ahead is not clear for stop_distance beyond its front."""
         if scan is None:
             return False

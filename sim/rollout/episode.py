@@ -104,7 +104,8 @@ def contact_of(sim: Simulator, pose: Pose2D, command: Command, dt: float, robot_
 def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, observe: Observe,
                 perceive: Callable[[Any], Grid], limits: Limits, robot_radius: float,
                 on_step: Callable[[Simulator, Any, Grid, Command], None] | None = None,
-                on_contact: Callable[[Simulator, Grid], None] | None = None) -> EpisodeResult:
+                on_contact: Callable[[Simulator, Grid], None] | None = None,
+                on_goal: Callable[[Point], None] | None = None) -> EpisodeResult:
     """Drive to each goal (world frame) in turn, switching on odometry (eq. 12), until the loop is
     closed, the time runs out or `limits.max_collisions` collisions happened.
 
@@ -112,7 +113,8 @@ def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, 
     `perceive` (e.g. inference) plus the controller's decision, on the wall clock and `step_cpu_ms` on
     this thread's CPU clock (what one core spends, even when other processes share it).
     `on_contact` gets each new collision right after it, with the grid the refused move was decided on:
-    the robot still stands where it perceived it.
+    the robot still stands where it perceived it. `on_goal` gets each waypoint (odometry frame) as it
+    becomes the one driven to, the first before the first step.
     """
     controller.reset()
     start = sim.ground_truth().pose
@@ -125,6 +127,8 @@ def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, 
     contact: Contact | None = None
     step_ms: list[float] = []
     step_cpu_ms: list[float] = []
+    if on_goal is not None and waypoints:
+        on_goal(waypoints[0])
     while reached < len(waypoints) and sim.time < limits.timeout_s and collisions < limits.max_collisions:
         observation = observe(sim)
         pose = sim.odometry().pose
@@ -150,6 +154,8 @@ def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, 
         clearance = min(clearance, sim.world.clearance(truth.x, truth.y) - robot_radius)
         if goal_reached(sim.odometry().pose, waypoints[reached], limits.goal_tolerance):
             reached += 1
+            if on_goal is not None and reached < len(waypoints):
+                on_goal(waypoints[reached])
     return EpisodeResult(
         success=reached == len(waypoints) and collisions == 0, waypoints_reached=reached,
         waypoints=len(waypoints), collisions=collisions, time_s=float(sim.time), path_length=length,

@@ -10,7 +10,7 @@ import numpy as np
 
 from sim.geometry import to_robot, to_world, wrap_angle
 from sim.params import AcquisitionParams
-from sim.rollout.acquisition import AcquisitionMachine, Observation, ScanView
+from sim.rollout.acquisition import AcquisitionMachine, DeferredScan, Observation, l0_beam
 from sim.simulator import Simulator
 from sim.types import CameraFrame, LaserScanData, OdometryData, Pose2D, Recording
 
@@ -49,24 +49,22 @@ def record(sim: Simulator, params: AcquisitionParams, n_recordings: int,
     An empty run due after a world's last recording opens the next world.
 
     Control ticks at the odometry rate; scans at the laser rate when the state needs one, camera
-    frames at the camera rate and only while recording (state 4).
+    frames at the camera rate and only while recording (state 4). A scan is cast as far as the machine
+    reads it or the recording keeps it (`DeferredScan`): the search mostly needs L_0's beam alone.
     """
     robot = sim.params
     dt = 1.0 / robot.odometry.rate_hz
     camera_every = max(1, round(robot.odometry.rate_hz / robot.camera.rate_hz))
     scan_every = max(1, round(robot.odometry.rate_hz / robot.laser.rate_hz))
     machine = AcquisitionMachine(params, robot, dt, rng, recordings=recorded_before)
-    angles: np.ndarray | None = None
+    angles = sim.laser_angles() + robot.laser.mount_yaw  # base frame
+    l0_index = l0_beam(angles)
     buffer: _Buffer | None = None
     blocked, tick, done, last_done = False, 0, 0, sim.time
     while done < n_recordings:
         odom = sim.odometry()
-        scan = sim.scan() if tick % scan_every == 0 and machine.needs_scan else None
-        view = None
-        if scan is not None:
-            if angles is None:
-                angles = scan.angles() + robot.laser.mount_yaw
-            view = ScanView.from_ranges(scan.ranges, angles)
+        scan = sim.pending_scan() if tick % scan_every == 0 and machine.needs_scan else None
+        view = None if scan is None else DeferredScan(scan.ranges, scan.beam, angles, l0_index)
         command = machine.step(Observation(sim.time, odom.pose, view, blocked))
         if command.recording:
             truth = sim.ground_truth()
@@ -75,7 +73,7 @@ def record(sim: Simulator, params: AcquisitionParams, n_recordings: int,
             buffer.odometry.append(odom)
             buffer.ground_truth.append(truth)
             if scan is not None:
-                buffer.scans.append(scan)
+                buffer.scans.append(scan.data())
             if tick % camera_every == 0:
                 buffer.camera.append(sim.camera())
         if command.aborted:
