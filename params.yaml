@@ -228,10 +228,10 @@ train:
   lr: 0.001
   lr_schedule: cosine
   batch_size: 64
-  epochs: 20
+  epochs: 40
   steps_per_epoch: 300
   eval_batch_size: 512
-  precision: auto
+  precision: fp32
   device: auto
   threads: 2
   select_on: val_auc
@@ -310,12 +310,14 @@ drive:
   - oracle
   - blind
   loops:
-    validation: 30
+    validation: 20
+    validation_small: 20
     test: 50
     small: 20
     blind: 10
   oracle_loops:
     validation: 10
+    validation_small: 0
     test: 30
     small: 10
   loop_obstacles:

@@ -2,11 +2,11 @@
 controller on waypoint loops, against the laser oracle (upper bound) and a blind controller (lower
 bound); the simulation prototype tests; the drive and bag prediction videos.
 
-Three disjoint loop sets, each from its own seed stream (`loop_seed`): the validation loops of
-`drive.validation_families` (what a model or controller may be chosen on; never the held-out family),
-the test loops of `drive.families` and their small-obstacle loops (reported only). The camera drives
-every loop, the oracle the first `drive.oracle_loops` of each set, blind the first `drive.loops.blind`
-test loops. Each success rate comes with its Wilson 95 % interval, each failed
+Four disjoint loop sets (`SETS`), each from its own seed stream (`loop_seed`): the validation loops of
+`drive.validation_families` and their small-obstacle twins (what a model or controller may be chosen on;
+never the held-out family), the test loops of `drive.families` and their small-obstacle loops (reported
+only). The camera drives every loop, the oracle the first `drive.oracle_loops` of each set, blind the
+first `drive.loops.blind` test loops. Each success rate comes with its Wilson 95 % interval, each failed
 episode with its class (pipeline/driving/failures.py).
 
 Reads `paths.model` (its ONNX export `model.onnx`, run by onnxruntime) and `paths.bags` when the camera
@@ -55,6 +55,7 @@ from sim.params import FAMILIES, RobotParams, WorldSpec
 from sim.rollout.episode import EpisodeResult, Limits, LoopSettings, run_episode
 from sim.rollout.scenarios import (
     SMALL_LOOPS,
+    SMALL_VALIDATION_LOOPS,
     TEST_LOOPS,
     VALIDATION_LOOPS,
     LoopParams,
@@ -66,7 +67,26 @@ from sim.simulator import Simulator
 
 ARMS = ("camera", "oracle", "blind")  # the model; the laser grid (upper bound); no sensor (lower bound)
 # metric prefix -> seed stream of the loop set; `small`: the test families, every obstacle thin or low
-SETS = {"val": VALIDATION_LOOPS, "test": TEST_LOOPS, "small": SMALL_LOOPS}
+
+
+@dataclass(frozen=True)
+class LoopSet:
+    """One loop set: its seed stream, its key in `drive.loops` and `drive.oracle_loops`, whether it is
+    driven in `drive.validation_families` (chosen on) or `drive.families` (reported only), and whether
+    its obstacles are the small ones (`drive.loop_obstacles.small`: thin posts and low obstacles)."""
+
+    stream: int
+    count_key: str
+    validation: bool
+    small: bool
+
+
+# metric prefix -> loop set; the small-obstacle sets have a validation twin, so small-obstacle choices
+# are made on loops no report scores
+SETS = {"val": LoopSet(VALIDATION_LOOPS, "validation", validation=True, small=False),
+        "val_small": LoopSet(SMALL_VALIDATION_LOOPS, "validation_small", validation=True, small=True),
+        "test": LoopSet(TEST_LOOPS, "test", validation=False, small=False),
+        "small": LoopSet(SMALL_LOOPS, "small", validation=False, small=True)}
 CAMERA_OUTPUTS = ("prototype.json", "drive.mp4", "bag_predictions.mp4")  # written only with the camera arm
 PROTOTYPE_KINDS = ("empty", "distances", "ranges")
 WARMUP_CALLS = 3
@@ -261,8 +281,8 @@ def _prototype_frames(kind: str, worker: Worker) -> tuple[np.ndarray, np.ndarray
 
 def set_families(drive: DriveSettings) -> dict[str, list[str]]:
     """The families each loop set is driven in."""
-    tested = list(drive.families)
-    return {"val": list(drive.validation_families), "test": tested, "small": tested}
+    return {name: list(drive.validation_families if loops.validation else drive.families)
+            for name, loops in SETS.items()}
 
 
 def check_settings(drive: DriveSettings, heldout: str | None) -> None:
@@ -289,9 +309,9 @@ def check_settings(drive: DriveSettings, heldout: str | None) -> None:
     if loops.blind > loops.test:
         raise ConfigError(f"drive.loops.blind = {loops.blind}: blind drives the first test loops, "
                           f"of which there are drive.loops.test = {loops.test}")
-    tested = (loops.test + loops.small) * len(drive.families)
-    if not loops.validation * len(drive.validation_families) + tested:
-        raise ConfigError("drive.loops: no loop to drive (validation, test and small loops are all 0)")
+    driven_in = set_families(drive)
+    if not sum(getattr(loops, s.count_key) * len(driven_in[name]) for name, s in SETS.items()):
+        raise ConfigError("drive.loops: no loop to drive (every loop set's count is 0)")
 
 
 def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
@@ -299,13 +319,13 @@ def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
     oracle episodes first, blind ones last (the fastest), so the workers end together."""
     drive = DriveSettings.from_group(cfg.drive)
     check_settings(drive, str(cfg.acquire.heldout.family))
-    loops, oracle = drive.loops, drive.oracle_loops  # the oracle: the first of the set's loops
-    counts = {"camera": {"val": loops.validation, "test": loops.test, "small": loops.small},
-              "oracle": {"val": min(oracle.validation, loops.validation),
-                         "test": min(oracle.test, loops.test), "small": min(oracle.small, loops.small)}}
+    camera_counts = {name: int(getattr(drive.loops, s.count_key)) for name, s in SETS.items()}
+    counts = {"camera": camera_counts,  # the oracle: the first of each set's loops
+              "oracle": {name: min(int(getattr(drive.oracle_loops, s.count_key)), camera_counts[name])
+                         for name, s in SETS.items()}}
     families = set_families(drive)
     seed = int(cfg.seed)
-    episodes = [EpisodeJob(loops, family, k, loop_seed(seed, family, k, SETS[loops]), arm)
+    episodes = [EpisodeJob(loops, family, k, loop_seed(seed, family, k, SETS[loops].stream), arm)
                 for loops in SETS for arm in ("camera", "oracle") if arm in drive.arms
                 for family in families[loops] for k in range(counts[arm][loops])]
     camera = [j for j in episodes if j.arm == "camera"]
@@ -335,8 +355,8 @@ def make_context(cfg: DictConfig, model_path: Path | None) -> Context:
         model_path=model_path,
         robot=robot,
         world=world,
-        loop_worlds={"val": loop_world(world, shares.standard), "test": loop_world(world, shares.standard),
-                     "small": loop_world(world, shares.small)},
+        loop_worlds={name: loop_world(world, shares.small if loops.small else shares.standard)
+                     for name, loops in SETS.items()},
         loops={family: LoopParams.from_shape(loop.shape, family, robot.radius) for family in FAMILIES},
         limits=loop.limits(float(controller["goal_tolerance"])),
         controller=controller,

@@ -38,8 +38,8 @@ def png(width: int = 8, height: int = 6) -> bytes:
 
 
 def _stage_block(wall_s: float, items: float, unit: str) -> dict[str, Any]:
-    return {"wall_s": wall_s, "throughput": items / wall_s, "throughput_unit": f"{unit}/s", "items": items,
-            "peak_rss_mib": 512.0}
+    return {"wall_s": wall_s, "cpu_s": 1.5 * wall_s, "throughput": items / wall_s,
+            "throughput_unit": f"{unit}/s", "items": items, "peak_rss_mib": 512.0}
 
 
 def drive_groups() -> list[tuple[str, str, str, int, int]]:

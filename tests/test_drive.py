@@ -21,8 +21,7 @@ from pipeline import drive
 from pipeline.driving import prototype
 from pipeline.driving.video import heatmap
 from pipeline.labelling.oracle import laser_grid
-from pipeline.learning.model_io import TrainedModel, export_onnx, load_export
-from pipeline.learning.models import build_model
+from pipeline.learning.model_io import load_export
 from pipeline.runtime import config
 from pipeline.runtime.errors import ConfigError
 from sim.control.controllers import make_controller
@@ -34,6 +33,7 @@ from sim.rollout.scenarios import LoopParams, footprints_of, legs, make_scenario
 from sim.simulator import Simulator
 from sim.types import LaserScanData, Pose2D
 from testing.bags import write_synthetic_bag
+from testing.exports import write_untrained_export
 
 CFG = config.compose()
 ROBOT = RobotParams.from_dict(CFG.robot)
@@ -55,14 +55,7 @@ def oracle(scan: LaserScanData) -> np.ndarray:
 @pytest.fixture(scope="module")
 def export_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A small, untrained LeNet exported by the real export code at the camera's size."""
-    torch.manual_seed(0)
-    cfg = {"name": "lenet", "conv_channels": [4, 8], "kernel_size": 3, "dense_units": [16], "dropout": 0.0}
-    net = build_model(cfg, 16, 5, (64, 80), [120.0] * 3, [60.0] * 3)
-    model = TrainedModel(net=net.eval(), model_config=cfg, image_size=(64, 80), mean=[120.0] * 3,
-                         std=[60.0] * 3, distances=GRID.distances, range_edges=GRID.range_edges)
-    path = tmp_path_factory.mktemp("model") / "model.onnx"
-    export_onnx(path, model)
-    return path
+    return write_untrained_export(tmp_path_factory.mktemp("model"), GRID)
 
 
 @pytest.mark.parametrize("family", FAMILIES)
@@ -93,7 +86,7 @@ def test_laser_oracle_closes_the_loop_that_blind_cannot() -> None:
     assert not results["blind"].success and results["blind"].collisions == 1
 
 
-def test_camera_path_runs_the_torchscript_export_and_times_every_step(export_path: Path) -> None:
+def test_camera_path_runs_the_onnx_export_and_times_every_step(export_path: Path) -> None:
     torch.set_num_threads(1)
     model = load_export(export_path)
     scenario = make_scenario("dense", 0, BASE, LOOP)
@@ -131,7 +124,8 @@ def stage_cfg(stage_paths: list[str], tmp_path: Path, export_path: Path, workers
         write_synthetic_bag(bags, "run0")
     return config.compose([
         *stage_paths, f"paths.model={export_path.parent}",
-        "drive.loops.validation=1", "drive.loops.test=1", "drive.loops.small=1", "drive.loops.blind=1",
+        "drive.loops.validation=1", "drive.loops.validation_small=1", "drive.loops.test=1",
+        "drive.loops.small=1", "drive.loops.blind=1",
         "drive.oracle_loops.validation=1", "drive.oracle_loops.test=1", "drive.oracle_loops.small=1",
         "drive.families=[sparse]",
         "drive.validation_families=[dense]",
@@ -153,7 +147,8 @@ def test_stage_writes_its_outputs_the_same_for_any_worker_count(tmp_path: Path, 
                             json.loads((out / "prototype.json").read_text()))
     for key in ("test_camera_success_rate_sparse", "test_oracle_success_rate_sparse",
                 "test_blind_success_rate_sparse", "val_camera_success_rate_dense",
-                "val_oracle_success_rate_dense", "test_camera_success_rate", "val_camera_success_rate",
+                "val_oracle_success_rate_dense", "val_small_camera_success_rate_dense",
+                "test_camera_success_rate", "val_camera_success_rate",
                 "test_camera_collisions_sparse", "test_blind_collisions_sparse",
                 "control_step_ms_mean", "control_step_ms_p95", "control_step_cpu_ms_mean"):
         assert key in metrics, key
@@ -161,17 +156,19 @@ def test_stage_writes_its_outputs_the_same_for_any_worker_count(tmp_path: Path, 
             low, high = metrics[f"{key}_ci95"]
             assert 0 <= low <= metrics[key] <= high <= 1, key
     assert not any(key.startswith("val_blind") for key in metrics)  # blind drives test loops only
-    assert metrics["stage"]["wall_s"] > 0 and metrics["episodes"] == 7
+    assert "val_small_oracle_success_rate" not in metrics  # drive.oracle_loops.validation_small: 0
+    assert metrics["stage"]["wall_s"] > 0 and metrics["episodes"] == 8
     assert metrics["test_blind_collisions_sparse"] == 1 and metrics["test_blind_success_rate_ci95"][0] == 0
     table = list(csv.DictReader(io.StringIO(outputs[1][0])))
     assert [(row["set"], row["arm"], row["family"]) for row in table] == [
         ("val", "camera", "dense"), ("val", "camera", "all"), ("val", "oracle", "dense"),
-        ("val", "oracle", "all"), ("test", "camera", "sparse"), ("test", "camera", "all"),
+        ("val", "oracle", "all"), ("val_small", "camera", "dense"), ("val_small", "camera", "all"),
+        ("test", "camera", "sparse"), ("test", "camera", "all"),
         ("test", "oracle", "sparse"), ("test", "oracle", "all"), ("test", "blind", "sparse"),
         ("test", "blind", "all"), ("small", "camera", "sparse"), ("small", "camera", "all"),
         ("small", "oracle", "sparse"), ("small", "oracle", "all")]
     failures = list(csv.DictReader(io.StringIO(outputs[1][1])))
-    assert len(failures) == metrics["failed_episodes"] == 7 - sum(int(row["successes"]) for row in table
+    assert len(failures) == metrics["failed_episodes"] == 8 - sum(int(row["successes"]) for row in table
                                                                   if row["family"] != "all")
     [blind] = [row for row in failures if row["arm"] == "blind"]
     assert (blind["set"], blind["family"], blind["class"]) == ("test", "sparse", "head_on")
@@ -190,7 +187,7 @@ def test_the_oracle_alone_drives_without_a_model_or_bags(tmp_path: Path, stage_p
     out = tmp_path / "reports" / "drive"
     out.mkdir(parents=True)
     overrides = [*stage_paths, f"paths.model={tmp_path / 'no-model'}", "drive.arms=[oracle]",
-                 "drive.loops.validation=0", "drive.loops.test=1",
+                 "drive.loops.validation=0", "drive.loops.validation_small=0", "drive.loops.test=1",
                  "drive.loops.small=0", "drive.loops.blind=0", "drive.oracle_loops.validation=0",
                  "drive.oracle_loops.test=1", "drive.oracle_loops.small=0",
                  "drive.families=[sparse]", "loop.timeout_s=12", "drive.workers=1"]
@@ -207,7 +204,8 @@ def test_an_oracle_run_refuses_a_folder_with_a_camera_runs_video_and_keeps_it(
     out.mkdir(parents=True)
     (out / "drive.mp4").write_bytes(b"an earlier run's")
     cfg = config.compose([*stage_paths, f"paths.model={tmp_path / 'no-model'}", "drive.arms=[oracle]",
-                          "drive.loops.validation=0", "drive.loops.test=1", "drive.loops.small=0",
+                          "drive.loops.validation=0", "drive.loops.validation_small=0", "drive.loops.test=1",
+                          "drive.loops.small=0",
                           "drive.loops.blind=0", "drive.oracle_loops.validation=0",
                           "drive.oracle_loops.test=1", "drive.oracle_loops.small=0",
                           "drive.families=[sparse]"])

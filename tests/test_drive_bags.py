@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 from omegaconf import DictConfig
 
 from pipeline import drive
@@ -24,12 +23,11 @@ from pipeline.bags.prediction import (
     TF_TOPIC,
 )
 from pipeline.driving.episode_bag import EPISODES, episode_name
-from pipeline.learning.model_io import TrainedModel, export_onnx
-from pipeline.learning.models import build_model
 from pipeline.runtime import config
 from sim.grid import LabelGrid
 from sim.rollout.scenarios import TEST_LOOPS, loop_seed
 from testing.bags import robot_names
+from testing.exports import write_untrained_export
 from tests.test_predict import read_output
 
 GRID = LabelGrid.from_settings(3.0, 16, "linear", math.radians(58.0), 5, 1.0)
@@ -39,19 +37,13 @@ STEPS = 20  # control steps of an episode: loop.timeout_s = 4 s at 5 Hz
 @pytest.fixture(scope="module")
 def export_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A small, untrained LeNet exported by the real export code at the camera's size."""
-    torch.manual_seed(0)
-    cfg = {"name": "lenet", "conv_channels": [4, 8], "kernel_size": 3, "dense_units": [16], "dropout": 0.0}
-    net = build_model(cfg, 16, 5, (64, 80), [120.0] * 3, [60.0] * 3)
-    model = TrainedModel(net=net.eval(), model_config=cfg, image_size=(64, 80), mean=[120.0] * 3,
-                         std=[60.0] * 3, distances=GRID.distances, range_edges=GRID.range_edges)
-    path = tmp_path_factory.mktemp("model") / "model.onnx"
-    export_onnx(path, model)
-    return path
+    return write_untrained_export(tmp_path_factory.mktemp("model"), GRID)
 
 
 def compose(stage_paths: list[str], export_path: Path, *overrides: str) -> DictConfig:
     return config.compose([*stage_paths, f"paths.model={export_path.parent}", "loop.timeout_s=4",
-                           "drive.loops.validation=1", "drive.loops.test=2", "drive.loops.small=0",
+                           "drive.loops.validation=1", "drive.loops.validation_small=0", "drive.loops.test=2",
+                           "drive.loops.small=0",
                            "drive.loops.blind=1", "drive.families=[dense]",
                            "drive.validation_families=[sparse]", "drive.video.family=dense", *overrides])
 

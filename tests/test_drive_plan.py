@@ -23,8 +23,9 @@ from sim.rollout.scenarios import bounding_circle
 from sim.simulator import Simulator
 from sim.types import Pose2D
 
-SMALL = ["drive.loops.validation=2", "drive.loops.test=3", "drive.loops.small=2", "drive.loops.blind=1",
-         "drive.oracle_loops.validation=1", "drive.oracle_loops.test=2", "drive.oracle_loops.small=2"]
+SMALL = ["drive.loops.validation=2", "drive.loops.validation_small=1", "drive.loops.test=3",
+         "drive.loops.small=2", "drive.loops.blind=1", "drive.oracle_loops.validation=1",
+         "drive.oracle_loops.validation_small=1", "drive.oracle_loops.test=2", "drive.oracle_loops.small=2"]
 SETTINGS = FailureSettings(head_on_deg=30.0, near_m=1.0, free_below=0.5, stuck_window_s=20.0,
                            stuck_progress_m=0.5)
 GRID = LabelGrid.from_settings(3.0, 16, "linear", math.radians(58.0), 5, 1.0)  # rows 0.2 m apart
@@ -41,6 +42,7 @@ def test_plan_drives_every_set_with_camera_and_the_oracle_and_blind_on_the_first
     counts = {(loops, arm): sum((j.loops, j.arm) == (loops, arm) for j in runs)
               for loops in drive.SETS for arm in drive.ARMS}
     assert counts == {("val", "camera"): 6, ("val", "oracle"): 3, ("val", "blind"): 0,
+                      ("val_small", "camera"): 3, ("val_small", "oracle"): 3, ("val_small", "blind"): 0,
                       ("test", "camera"): 9, ("test", "oracle"): 6, ("test", "blind"): 3,
                       ("small", "camera"): 6, ("small", "oracle"): 6, ("small", "blind"): 0}
     # the oracle's loops are the camera's first ones, seed for seed: the two arms compare loop by loop
@@ -49,6 +51,7 @@ def test_plan_drives_every_set_with_camera_and_the_oracle_and_blind_on_the_first
         assert camera[(job.loops, job.family, job.index)] == job.seed
     assert {j.index for j in runs if (j.arm, j.loops) == ("oracle", "test")} == {0, 1}
     assert {j.family for j in runs if j.loops == "val"} == {"sparse", "dense", "novel"}
+    assert {j.family for j in runs if j.loops == "val_small"} == {"sparse", "dense", "novel"}
     assert {j.family for j in runs if j.loops == "test"} == {"sparse", "dense", "unknown"}
     assert {j.family for j in runs if j.loops == "small"} == {"sparse", "dense", "unknown"}
     assert {j.index for j in runs if j.arm == "blind"} == {0}
@@ -69,22 +72,23 @@ def test_the_oracle_drives_at_most_the_sets_own_loops() -> None:
 def test_an_oracle_only_plan_needs_no_model() -> None:
     jobs = drive.plan(compose([*SMALL, "drive.arms=[oracle]"]))
     assert all(isinstance(j, drive.EpisodeJob) and j.arm == "oracle" and not j.record for j in jobs)
-    assert len(jobs) == 3 + 6 + 6
+    assert len(jobs) == 3 + 3 + 6 + 6
 
 
-def test_small_obstacle_loops_hold_only_posts_and_low_obstacles_and_test_loops_none() -> None:
+def test_small_obstacle_loops_hold_only_posts_and_low_obstacles_and_the_others_none() -> None:
     cfg = compose([*SMALL, "drive.loops.small=6", "drive.loops.test=6"])
     context = drive.make_context(cfg, None)
     sizes = context.world.obstacles
-    kinds: dict[str, set[str]] = {"test": set(), "small": set()}
+    kinds: dict[str, set[str]] = {name: set() for name in drive.SETS}
     for job in episodes(drive.plan(cfg)):
-        if job.arm != "oracle" or job.loops == "val":
+        if job.arm != "oracle":
             continue
         for spec in drive.scenario_of(job, context).obstacles:
             thin = bounding_circle(spec)[2] <= sizes.post.radius[1] * math.sqrt(2) + 1e-9
             low = spec.height <= sizes.low.height[1]
             kinds[job.loops].add("post" if thin else "low" if low else "standing")
-    assert kinds == {"test": {"standing"}, "small": {"post", "low"}}
+    assert kinds == {"val": {"standing"}, "test": {"standing"}, "val_small": {"post", "low"},
+                     "small": {"post", "low"}}
 
 
 @pytest.mark.parametrize(("override", "message"), [

@@ -11,7 +11,7 @@ import torch
 from pipeline.learning.model_io import (
     MODEL_SCHEMA_VERSION,
     TrainedModel,
-    export_torchscript,
+    export_onnx,
     load_export,
     load_model,
     save_model,
@@ -50,8 +50,8 @@ def frames(n: int = 5) -> np.ndarray:
 def test_model_file_and_export_give_the_same_probabilities(tmp_path: Path) -> None:
     model = trained_model()
     save_model(tmp_path / "model.pt", model)
-    export_torchscript(tmp_path / "model.ts", model)
-    loaded, export = load_model(tmp_path / "model.pt"), load_export(tmp_path / "model.ts")
+    export_onnx(tmp_path / "model.onnx", model)
+    loaded, export = load_model(tmp_path / "model.pt"), load_export(tmp_path / "model.onnx")
     with torch.inference_mode():
         from_file = torch.sigmoid(loaded.net(to_chw_float(torch.from_numpy(frames())))).numpy()
     from_export = export.predict(frames())
@@ -61,8 +61,8 @@ def test_model_file_and_export_give_the_same_probabilities(tmp_path: Path) -> No
 
 
 def test_mirror_average_is_the_mean_of_a_frame_and_its_mirror(tmp_path: Path) -> None:
-    export_torchscript(tmp_path / "model.ts", trained_model())
-    export = load_export(tmp_path / "model.ts")
+    export_onnx(tmp_path / "model.onnx", trained_model())
+    export = load_export(tmp_path / "model.onnx")
     images = frames()
     plain, mirrored = export.predict(images), export.predict(np.ascontiguousarray(images[:, :, ::-1]))
     averaged = export.predict(images, mirror_average=True)
@@ -77,8 +77,8 @@ def test_mirror_average_is_the_mean_of_a_frame_and_its_mirror(tmp_path: Path) ->
 def test_metadata_round_trips(tmp_path: Path) -> None:
     model = trained_model()
     save_model(tmp_path / "model.pt", model)
-    export_torchscript(tmp_path / "model.ts", model)
-    loaded, export = load_model(tmp_path / "model.pt"), load_export(tmp_path / "model.ts")
+    export_onnx(tmp_path / "model.onnx", model)
+    loaded, export = load_model(tmp_path / "model.pt"), load_export(tmp_path / "model.onnx")
     assert loaded.mean == model.mean and loaded.std == model.std and loaded.info == {"best_epoch": 3}
     assert (loaded.positions, loaded.ranges, loaded.image_size) == (4, 3, (16, 20))
     np.testing.assert_array_equal(export.distances, model.distances)
@@ -111,6 +111,6 @@ def test_foreign_or_missing_files_are_schema_errors(tmp_path: Path, content: byt
 
 
 def test_export_rejects_frames_of_another_size(tmp_path: Path) -> None:
-    export_torchscript(tmp_path / "model.ts", trained_model())
+    export_onnx(tmp_path / "model.onnx", trained_model())
     with pytest.raises(ValueError, match=r"\(N, 16, 20, 3\)"):
-        load_export(tmp_path / "model.ts").predict(np.zeros((1, 32, 40, 3), np.uint8))
+        load_export(tmp_path / "model.onnx").predict(np.zeros((1, 32, 40, 3), np.uint8))

@@ -12,7 +12,7 @@ import pytest
 import torch
 from torch import nn
 
-from pipeline.learning.model_io import TrainedModel, export_torchscript, load_export, load_model, save_model
+from pipeline.learning.model_io import TrainedModel, export_onnx, load_export, load_model, save_model
 from pipeline.learning.models import MODELS, build_model, to_chw_float
 from pipeline.runtime import config
 from pipeline.runtime.errors import ConfigError
@@ -80,8 +80,8 @@ def test_resnet_head_is_the_same_at_any_resolution() -> None:
 @pytest.mark.parametrize("cfg", BATCH_NORM_MODELS, ids=["resnet", "separable", "lenet-bn"])
 def test_export_runs_batch_norm_in_eval_mode_and_equals_eager(tmp_path: Path, cfg: dict[str, Any]) -> None:
     model = trained(cfg)
-    export_torchscript(tmp_path / "model.ts", model)
-    export = load_export(tmp_path / "model.ts")
+    export_onnx(tmp_path / "model.onnx", model)
+    export = load_export(tmp_path / "model.onnx")
     images = frames(6)
     with torch.inference_mode():
         eager = torch.sigmoid(model.net.eval()(to_chw_float(torch.from_numpy(images)))).numpy()

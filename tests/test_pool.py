@@ -8,28 +8,13 @@ import os
 import pytest
 
 from pipeline.runtime.pool import run_jobs
-
-
-def setup(offset: int) -> tuple[int, int]:
-    return offset, os.getpid()
-
-
-def work(state: tuple[int, int], job: int) -> tuple[int, int]:
-    offset, setup_pid = state
-    assert setup_pid == os.getpid()  # the state was made in the process that runs the job
-    return job * job + offset, os.getpid()
-
-
-def fail_on_three(state: object, job: int) -> int:
-    if job == 3:
-        raise OSError(28, "No space left on device", f"bag{job}")
-    return job
+from testing.jobs import fail_on_three, setup, square
 
 
 @pytest.mark.parametrize("workers", [1, 3])
 def test_every_job_comes_back_once_under_its_index(workers: int) -> None:
     jobs = list(range(7))
-    results = list(run_jobs(work, jobs, workers, setup, (100,)))
+    results = list(run_jobs(square, jobs, workers, setup, (100,)))
     assert sorted(index for index, _ in results) == jobs
     assert {index: value for index, (value, _) in results} == {job: job * job + 100 for job in jobs}
     pids = {pid for _, (_, pid) in results}

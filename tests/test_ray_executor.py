@@ -28,6 +28,7 @@ from pipeline.labelling.labels import grid_from_cfg
 from pipeline.runtime import config
 from pipeline.runtime.errors import BagError, ConfigError, ExecutorError
 from pipeline.runtime.executor import ExecutorSettings, RaySettings, executor_settings, run_jobs, scratch_dir
+from testing.jobs import fail_on_three, setup, square
 
 ray = pytest.importorskip("ray", reason="Ray, the optional extra `pip install -e .[ray]`, is not installed")
 
@@ -144,20 +145,9 @@ def test_drive_on_ray_gives_the_local_results(tmp_path: Path, stage_paths: list[
 @pytest.fixture(scope="module")
 def export(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A small, untrained LeNet exported by the real export code at the camera's size."""
-    import torch
+    from testing.exports import write_untrained_export
 
-    from pipeline.learning.model_io import TrainedModel, export_onnx
-    from pipeline.learning.models import build_model
-
-    grid = grid_from_cfg(config.compose())
-    torch.manual_seed(0)
-    cfg = {"name": "lenet", "conv_channels": [4, 8], "kernel_size": 3, "dense_units": [16], "dropout": 0.0}
-    net = build_model(cfg, grid.positions, grid.ranges, (64, 80), [120.0] * 3, [60.0] * 3)
-    model = TrainedModel(net=net.eval(), model_config=cfg, image_size=(64, 80), mean=[120.0] * 3,
-                         std=[60.0] * 3, distances=grid.distances, range_edges=grid.range_edges)
-    path = tmp_path_factory.mktemp("model") / "model.onnx"
-    export_onnx(path, model)
-    return path
+    return write_untrained_export(tmp_path_factory.mktemp("model"), grid_from_cfg(config.compose()))
 
 
 def test_drive_workers_on_ray_load_the_model_from_bytes_sent_along(export: Path) -> None:
@@ -171,23 +161,7 @@ def test_drive_workers_on_ray_load_the_model_from_bytes_sent_along(export: Path)
     assert (predictions == local_predictions).all() and (truths == local_truths).all()
 
 
-# --- the executor's contract, as the local pool's --------------------------------------------------------
-
-def setup(offset: int) -> tuple[int, int]:
-    return offset, os.getpid()
-
-
-def square(state: tuple[int, int], job: int) -> tuple[int, int]:
-    offset, setup_pid = state
-    assert setup_pid == os.getpid()  # the state was made in the process that runs the job
-    return job * job + offset, os.getpid()
-
-
-def fail_on_three(state: object, job: int) -> int:
-    if job == 3:
-        raise OSError(28, "No space left on device", f"bag{job}")
-    time.sleep(0.2)
-    return job
+# --- the executor's contract, as the local pool's (testing/jobs.py) -------------------------------------
 
 
 @pytest.mark.parametrize("workers", [0, 1])

@@ -92,6 +92,8 @@ def test_report_from_fixture_outputs_has_every_section_and_no_dead_link(
     assert "0.84 \\[0.8, 0.88\\] at 3 m" in md  # the worst distance row, and where
     assert "steps\\_per\\_epoch" in tex and "steps_per_epoch" not in tex  # parameter names escaped
     assert "| unknown | false |" in md and "*distances: cases*" in md  # the prototype tests and their cases
+    timings = md[md.index("\n## Stage timings"):md.index("\n## Appendix")]
+    assert "| stage | wall s | share | CPU s |" in timings  # the cores each stage kept busy, beside its wall
 
 
 def test_controller_section_gives_each_loop_sets_success_with_its_interval_and_the_failure_classes(

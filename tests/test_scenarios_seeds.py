@@ -8,7 +8,14 @@ import pytest
 from pipeline import drive
 from pipeline.acquisition.patrol import plan_patrols
 from pipeline.runtime.config import compose
-from sim.rollout.scenarios import PATROL_LOOPS, SMALL_LOOPS, TEST_LOOPS, VALIDATION_LOOPS, loop_seed
+from sim.rollout.scenarios import (
+    PATROL_LOOPS,
+    SMALL_LOOPS,
+    SMALL_VALIDATION_LOOPS,
+    TEST_LOOPS,
+    VALIDATION_LOOPS,
+    loop_seed,
+)
 
 
 @pytest.mark.parametrize("seed", [0, 7, 11, 2026])
@@ -16,10 +23,12 @@ def test_patrol_validation_test_and_small_seeds_are_pairwise_disjoint(seed: int)
     cfg = compose([f"seed={seed}"])
     patrols = {job.world_seed for job in plan_patrols(cfg)}
     episodes = [job for job in drive.plan(cfg) if isinstance(job, drive.EpisodeJob)]
-    sets = {name: {job.seed for job in episodes if job.loops == name} for name in ("val", "test", "small")}
+    sets = {name: {job.seed for job in episodes if job.loops == name}
+            for name in ("val", "val_small", "test", "small")}
     loops = cfg.drive.loops
     # every loop of a set is its own (no two families or indices share a seed) ...
     assert len(sets["val"]) == loops.validation * len(cfg.drive.validation_families)
+    assert len(sets["val_small"]) == loops.validation_small * len(cfg.drive.validation_families)
     assert len(sets["test"]) == loops.test * len(cfg.drive.families)
     assert len(sets["small"]) == loops.small * len(cfg.drive.families)
     assert len(patrols) == len(plan_patrols(cfg))
@@ -33,7 +42,8 @@ def test_patrols_and_drive_loops_draw_from_their_own_streams() -> None:
     assert [job.world_seed for job in plan_patrols(cfg)[:3]] == [
         loop_seed(int(cfg.seed), "sparse", k, PATROL_LOOPS) for k in range(3)]
     episodes = [job for job in drive.plan(cfg) if isinstance(job, drive.EpisodeJob)]
-    streams = {"val": VALIDATION_LOOPS, "test": TEST_LOOPS, "small": SMALL_LOOPS}
+    streams = {"val": VALIDATION_LOOPS, "val_small": SMALL_VALIDATION_LOOPS, "test": TEST_LOOPS,
+               "small": SMALL_LOOPS}
     assert all(job.seed == loop_seed(int(cfg.seed), job.family, job.index, streams[job.loops])
                for job in episodes)
     # the blind arm drives the first test loops, the very loops camera and oracle drive

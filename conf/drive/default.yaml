@@ -1,7 +1,8 @@
 # Closed-loop avoidance (thesis 4.5) on waypoint loops, and the simulation prototype tests (4.4.3).
 # The loops' shape and limits are the `loop` group (conf/loop), the laser oracle's grid the `grid` group.
-# Three disjoint loop sets, each from its own seed stream (sim/rollout/scenarios.py loop_seed): validation
-# loops, what models and controllers may be chosen on; test loops and small-obstacle loops, only reported.
+# Four disjoint loop sets, each from its own seed stream (sim/rollout/scenarios.py loop_seed): validation
+# loops and their small-obstacle twins, what models and controllers may be chosen on; test loops and
+# small-obstacle loops, only reported.
 families: [sparse, dense, unknown]             # test loops: the known families and the held-out one
 validation_families: [sparse, dense, novel]    # validation loops: never the held-out (test) family
 arms: [camera, oracle, blind]  # the model; the laser grid (upper bound); no sensor (lower bound, must be 0)
@@ -9,12 +10,14 @@ arms: [camera, oracle, blind]  # the model; the laser grid (upper bound); no sen
 # hundreds of loops per family (a Wilson half-width of 0.045 near 0.95 takes 100): `+experiment=
 # thorough-drive`, on a Ray cluster where there is one (README "Running on a Ray cluster").
 loops:                    # per family, all driven by the camera
-  validation: 30
+  validation: 20
+  validation_small: 20    # the validation families' loops of thin posts and low obstacles
   test: 50
   small: 20               # the test families' loops of thin posts and low obstacles
   blind: 10               # the first test loops, driven blind
 oracle_loops:             # the first loops of each set (at most drive.loops), driven by the oracle too
   validation: 10
+  validation_small: 0     # none: the oracle closed all 30 small test loops it drove (docs/performance.md)
   test: 30
   small: 10
 loop_obstacles:           # shares of thin posts and low obstacles among the loops' obstacles (the worlds'

@@ -16,6 +16,7 @@ train:
 drive:
   loops:
     validation: 1
+    validation_small: 1
     test: 1
     small: 1
     blind: 1

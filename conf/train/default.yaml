@@ -2,11 +2,12 @@ loss: bce                 # bce | mse (the thesis)
 lr: 0.001                 # the peak: cosine starts here
 lr_schedule: cosine       # constant | cosine (per batch, from lr down to 0 at the last step)
 batch_size: 64
-epochs: 20                # with bf16: val AUC 0.970, 40 fp32 epochs 0.971 (docs/performance.md)
+epochs: 40                # 20 is 2x faster, but drives small obstacles worse (docs/performance.md)
 steps_per_epoch: 300
 eval_batch_size: 512      # validation forward passes, no gradients
-precision: auto           # auto (bf16 where the device computes it natively: AMX / AVX-512 BF16 CPUs, CUDA
-                          # from Ampere; else fp32) | fp32 | bf16: the forward passes' autocast type
+precision: fp32           # fp32 | bf16 | auto (bf16 where the device computes it natively: AMX / AVX-512
+                          # BF16 CPUs, CUDA from Ampere): the forward passes' autocast type. bf16 trains
+                          # 1.3x faster here but closed fewer small-obstacle validation loops (performance.md)
 device: auto              # auto (CUDA when present) | cpu | cuda
 threads: 2                # torch CPU threads
 select_on: val_auc        # val_auc (mean cell AUC on new worlds and the validation family) | val_loss; never test

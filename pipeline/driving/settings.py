@@ -41,6 +41,7 @@ class LoopCounts:
     """`drive.loops`: loops per family of each set; blind drives the first `blind` test loops."""
 
     validation: int
+    validation_small: int
     test: int
     small: int
     blind: int
@@ -53,6 +54,7 @@ class OracleLoops:
     it needs fewer of them than the camera."""
 
     validation: int
+    validation_small: int
     test: int
     small: int
 

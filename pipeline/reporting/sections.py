@@ -28,7 +28,8 @@ _EVALUATION_SPLITS = {"val": "mean_auc_val", "test_unknown": "test_unknown_auc_m
 # The loop sets the drive stage drives: their names in prose and the arms that drive them.
 DRIVE_SETS = {"test": ("test loops", ("camera", "oracle", "blind")),  # blind drives test loops only
               "small": ("small-obstacle loops (thin posts, low obstacles)", ("camera", "oracle")),
-              "val": ("validation loops", ("camera", "oracle"))}
+              "val": ("validation loops", ("camera", "oracle")),
+              "val_small": ("small-obstacle validation loops", ("camera", "oracle"))}
 # The drive metrics of one loop set and arm (`test_camera_success_rate_dense`); table.csv has them all.
 _DRIVE_KEY = re.compile(rf"^({'|'.join(DRIVE_SETS)})_(camera|oracle|blind)_")
 _SUCCESS_KEY = re.compile(rf"{_DRIVE_KEY.pattern}success_rate(_[a-z0-9]+)?$")
@@ -111,21 +112,25 @@ def controller_section(outputs: RunOutputs) -> Section:
 
 
 def timings_section(outputs: RunOutputs) -> Section:
-    """Wall time, share of the run, throughput and peak memory of every stage (its `stage` block)."""
+    """Wall time, share of the run, CPU time (over the wall time: the cores the stage kept busy),
+    throughput and peak memory of every stage (its `stage` block)."""
     total = sum(stage_wall_times(outputs).values())
+    cpu_total = 0.0
     rows, missing = [], []
     for stage in STAGES:
         try:
             block = outputs.value(stage, "stage")
             share = f"{block['wall_s'] / total:.0%}" if total > 0 else "n/a"
+            cpu = block.get("cpu_s")  # absent in metrics written before it was measured
+            cpu_total += float(cpu or 0.0)
             rows.append([
-                stage, fmt(block.get("wall_s")), share, fmt(block.get("throughput")),
+                stage, fmt(block.get("wall_s")), share, fmt(cpu), fmt(block.get("throughput")),
                 fmt(block.get("throughput_unit")), fmt(block.get("items")), fmt(block.get("peak_rss_mib")),
             ])
         except (InputFileError, AttributeError, KeyError, TypeError) as exc:
             missing.append(f"{stage}: {_reason(exc)}")
-    rows.append(["total", fmt(total), "100%", "", "", "", ""])
-    header = ["stage", "wall s", "share", "throughput", "unit", "items", "peak RSS MiB"]
+    rows.append(["total", fmt(total), "100%", fmt(cpu_total), "", "", "", ""])
+    header = ["stage", "wall s", "share", "CPU s", "throughput", "unit", "items", "peak RSS MiB"]
     blocks: list[Block] = [Table(header, rows)]
     if missing:
         blocks.append(Note("No timing for " + "; ".join(missing)))

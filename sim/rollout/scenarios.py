@@ -30,6 +30,7 @@ PATROL_LOOPS = 1  # the acquire stage's patrols (as patrol seeds always were)
 VALIDATION_LOOPS = 2  # the drive stage's validation loops
 TEST_LOOPS = 3  # the drive stage's test loops
 SMALL_LOOPS = 4  # the drive stage's loops of thin posts and low obstacles
+SMALL_VALIDATION_LOOPS = 5  # the drive stage's validation loops of thin posts and low obstacles
 
 
 def loop_seed(seed: int, family: str, index: int, stream: int) -> int:
