@@ -37,19 +37,9 @@ class VideoSettings:
 
 
 @dataclass(frozen=True)
-class LoopCounts:
-    """`drive.loops`: loops per family of each set; blind drives the first `blind` test loops."""
-
-    validation: int
-    validation_small: int
-    test: int
-    small: int
-    blind: int
-
-
-@dataclass(frozen=True)
-class OracleLoops:
-    """`drive.oracle_loops`: the laser oracle drives the first loops of each set (at most the set's
+class SetCounts:
+    """Loops per family of each loop set (the `count_key`s of pipeline/drive.py's SETS). As
+    `drive.oracle_loops`: the laser oracle drives the first loops of each set (at most the set's
     `drive.loops`), the camera's own, so the two arms are compared on the same loops; as an upper bound
     it needs fewer of them than the camera."""
 
@@ -57,6 +47,13 @@ class OracleLoops:
     validation_small: int
     test: int
     small: int
+
+
+@dataclass(frozen=True)
+class LoopCounts(SetCounts):
+    """`drive.loops`: loops per family of each set; blind drives the first `blind` test loops."""
+
+    blind: int
 
 
 @dataclass(frozen=True)
@@ -83,7 +80,7 @@ class DriveSettings:
     validation_families: tuple[str, ...]  # validation loops
     arms: tuple[str, ...]
     loops: LoopCounts
-    oracle_loops: OracleLoops
+    oracle_loops: SetCounts
     loop_obstacles: LoopObstacles
     workers: int
     mirror_average: bool
