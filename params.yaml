@@ -175,7 +175,12 @@ acquire:
   bags: 400
   bags_per_world: 2
   workers: 0
-  mixed: {}
+  mixed:
+    assorted:
+      bags: 200
+      obstacle_count:
+      - 10
+      - 14
   heldout:
     family: unknown
     bags: 60
@@ -240,6 +245,7 @@ train:
   shuffle_buffer_chunks: 16
   augment:
     flip: true
+    hue_deg: 180.0
     color_gain: 0.15
     channel_mix: 0.05
     contrast: 0.2

@@ -463,14 +463,14 @@ def write_table(path: Path, rows: list[dict[str, Any]]) -> None:
 
 
 FAILURE_COLUMNS = ["set", "family", "loop", "seed", "arm", "class", "time_s", "x", "y", "bearing_deg",
-                   "stuck"]
+                   "touched", "stuck"]
 
 
 def write_failures(path: Path, outcomes: list[EpisodeOutcome]) -> int:
     """failures.csv: one line per failed episode, in plan order; returns how many."""
     rows = [[o.job.loops, o.job.family, o.job.index, o.job.seed, o.job.arm, o.failure.kind,
              round(o.failure.time_s, 2), round(o.failure.x, 3), round(o.failure.y, 3),
-             "" if o.failure.bearing_deg is None else o.failure.bearing_deg,
+             "" if o.failure.bearing_deg is None else o.failure.bearing_deg, o.failure.touched,
              "" if o.failure.stuck is None else str(o.failure.stuck).lower()]
             for o in outcomes if o.failure is not None]
     write_csv(path, FAILURE_COLUMNS, rows)

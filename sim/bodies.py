@@ -57,9 +57,8 @@ def create_body(client: int, spec: ObstacleSpec) -> int:
     elif spec.shape == "cylinder":
         vis = p.createVisualShape(p.GEOM_CYLINDER, radius=spec.size[0], length=h, rgbaColor=spec.rgba,
                                   visualFramePosition=(0.0, 0.0, h / 2), **kw)
-    elif spec.shape == "prism":
-        vis = p.createVisualShape(p.GEOM_MESH, rgbaColor=spec.rgba,
-                                  **_prism_mesh(spec.size[0], int(spec.size[1]), h), **kw)
+    elif spec.shape in ("prism", "polygon"):
+        vis = p.createVisualShape(p.GEOM_MESH, rgbaColor=spec.rgba, **_extrusion_mesh(polygons[0], h), **kw)
     elif spec.shape == "cone":
         vis = p.createVisualShape(p.GEOM_MESH, rgbaColor=spec.rgba,
                                   **_frustum_mesh(spec.size[0], spec.size[1], h), **kw)
@@ -81,8 +80,15 @@ def _shade(rgba: Rgba, factor: float) -> Rgba:
 
 def _compound_visual(client: int, spec: ObstacleSpec) -> int:
     """Visual shape arrays: plus and ell (two bars), tiered (three stacked, narrowing cylinders), dome
-    (a cylinder capped by a sphere of its radius), gate (legs, rail and lintel), stack (shrinking boxes)."""
+    (a cylinder capped by a sphere of its radius), gate (legs, rail and lintel), stack (shrinking boxes),
+    cluster (cylinders side by side, each its own shade)."""
     h, kw = spec.height, {"physicsClientId": client}
+    if spec.shape == "cluster":
+        _, circles = local_footprint(spec)
+        shades = [_shade(spec.rgba, f) for f in (1.0, 0.75, 1.25)]
+        return p.createVisualShapeArray([p.GEOM_CYLINDER] * len(circles), radii=[r for _, _, r in circles],
+                                        lengths=[h] * len(circles), rgbaColors=shades[:len(circles)],
+                                        visualFramePositions=[[x, y, h / 2] for x, y, _ in circles], **kw)
     if spec.shape == "dome":
         r = spec.size[0]
         # The sphere's lower half lies inside the plinth, or below the floor where the camera never looks.
@@ -163,9 +169,10 @@ def _frustum_mesh(radius: float, top: float, height: float, sides: int = CONE_SI
     return {"vertices": verts, "indices": idx, "normals": normals, "uvs": uvs}
 
 
-def _prism_mesh(radius: float, sides: int, height: float) -> dict[str, Any]:
-    """Flat-shaded n-gon prism (sides + top) with per-face normals and UVs, base at z = 0."""
-    ring = regular_polygon(radius, sides)
+def _extrusion_mesh(ring: np.ndarray, height: float) -> dict[str, Any]:
+    """A convex polygon (counter-clockwise) extruded from z = 0 to `height`: flat-shaded sides and top
+    with per-face normals and UVs."""
+    sides, radius = len(ring), float(np.hypot(*ring.T).max())
     verts: list[list[float]] = []
     normals: list[list[float]] = []
     uvs: list[list[float]] = []

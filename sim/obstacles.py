@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from sim import textures
@@ -20,13 +21,18 @@ from sim.params import Span, WorldSpec
 
 Rgba = tuple[float, float, float, float]
 SHAPES = ("box", "cylinder", "wall", "brick_wall", "prism", "plus", "ell", "tiered",
-          "cone", "dome", "gate", "stack")
+          "cone", "dome", "gate", "stack", "polygon", "cluster")
 ROUND = ("cylinder", "tiered", "cone", "dome")  # circular footprints, size (radius, ...)
 RECTANGULAR = ("box", "wall", "brick_wall", "gate", "stack")  # size (length, width)
-TEXTURED = ("box", "cylinder", "wall", "prism", "cone", "dome", "gate", "stack")  # patterns on half of them
+TEXTURED = ("box", "cylinder", "wall", "prism", "cone", "dome", "gate", "stack",
+            "polygon")  # patterns on half of them
 CONE_TOP = (0.0, 0.5)  # a cone's top radius, share of its base: a point up to a frustum
 POST_CONE_TOP = (0.5, 0.9)  # a tapering pole
 DOME_PLINTH = 0.2  # least share of a dome's height below its cap: the cap's radius is at most 0.8 height
+POLYGON_CORNERS = (5, 9)  # a random polygon's corners before its hull, drawn in [lo, hi)
+POLYGON_INSET = (0.55, 1.0)  # each corner's distance from the centre, share of the drawn radius
+CLUSTER_PARTS = (2, 4)  # cylinders in a cluster, drawn in [lo, hi)
+CLUSTER_PART = 0.6  # a part's radius, share of a radius drawn from the round sizes
 
 
 @dataclass(frozen=True)
@@ -45,14 +51,19 @@ FAMILY_SHAPES: dict[str, ShapeSet] = {
                       ("box", "cylinder")),
     "unknown": ShapeSet(("prism", "plus", "ell", "tiered"), ("prism",), ("prism", "plus", "ell", "tiered")),
     "novel": ShapeSet(("cone", "dome", "gate", "stack"), ("cone", "dome"), ("cone", "dome", "stack")),
+    # Shape randomization for training: irregular convex prisms and touching groups of cylinders, kinds
+    # of neither the validation family nor the test one, beside the known boxes and cylinders.
+    "assorted": ShapeSet(("polygon", "cluster", "polygon", "cluster", "box", "cylinder"), ("cylinder", "box"),
+                         ("polygon", "cluster")),
 }
 
 
 @dataclass(frozen=True)
 class ObstacleSpec:
     """One obstacle to place. `size`: box/wall/brick_wall/plus/ell/gate/stack (length, width);
-    cylinder/tiered/dome (radius,); cone (radius, top radius); prism (radius, sides). `texture` is a PNG
-    path or None for plain `rgba`."""
+    cylinder/tiered/dome (radius,); cone (radius, top radius); prism (radius, sides); polygon its corners
+    (x0, y0, x1, y1, ...) counter-clockwise; cluster its cylinders (x0, y0, r0, x1, y1, r1, ...).
+    `texture` is a PNG path or None for plain `rgba`."""
 
     shape: str
     x: float
@@ -142,6 +153,10 @@ def local_footprint(spec: ObstacleSpec) -> tuple[list[np.ndarray], list[tuple[fl
         return [], [(0.0, 0.0, spec.size[0])]
     if spec.shape == "prism":
         return [regular_polygon(spec.size[0], int(spec.size[1]))], []
+    if spec.shape == "polygon":
+        return [np.asarray(spec.size, dtype=np.float64).reshape(-1, 2)], []
+    if spec.shape == "cluster":
+        return [], [(float(x), float(y), float(r)) for x, y, r in np.asarray(spec.size).reshape(-1, 3)]
     length, width = spec.size
     if spec.shape == "plus":
         return [rectangle(length, width), rectangle(width, length)], []
@@ -175,6 +190,38 @@ def pick(rng: np.random.Generator, options: tuple[str, ...]) -> str:
     return str(options[int(rng.integers(len(options)))])
 
 
+def random_polygon(rng: np.random.Generator, radius: float) -> tuple[float, ...]:
+    """A convex polygon around the origin, at most `radius` from it: corners at jittered even angles and
+    random insets, then their hull (counter-clockwise), flattened."""
+    lo, hi = POLYGON_CORNERS
+    corners = int(rng.integers(lo, hi))
+    angles = (np.arange(corners) + rng.uniform(-0.4, 0.4, corners)) * 2 * math.pi / corners
+    reach = radius * rng.uniform(*POLYGON_INSET, corners)
+    points = np.stack([reach * np.cos(angles), reach * np.sin(angles)], 1).astype(np.float32)
+    hull = cv2.convexHull(points)[:, 0, :].astype(np.float64)
+    x, y = hull[:, 0], hull[:, 1]
+    if np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)) < 0:  # twice the signed area: clockwise
+        hull = hull[::-1]
+    return tuple(float(v) for v in hull.ravel())
+
+
+def random_cluster(rng: np.random.Generator, round_sizes: Span) -> tuple[float, ...]:
+    """Two or three cylinders, each touching an earlier one (overlapping by a tenth of the two radii, so
+    the footprint is one piece), centred on their mean, flattened as (x, y, r) per cylinder."""
+    lo, hi = CLUSTER_PARTS
+    parts: list[tuple[float, float, float]] = []
+    for _ in range(int(rng.integers(lo, hi))):
+        r = CLUSTER_PART * uniform(rng, round_sizes)
+        if parts:
+            x0, y0, r0 = parts[int(rng.integers(len(parts)))]
+            a = float(rng.uniform(-math.pi, math.pi))
+            parts.append((x0 + 0.9 * (r0 + r) * math.cos(a), y0 + 0.9 * (r0 + r) * math.sin(a), r))
+        else:
+            parts.append((0.0, 0.0, r))
+    mx, my = np.mean([(x, y) for x, y, _ in parts], axis=0)
+    return tuple(float(v) for x, y, r in parts for v in (x - mx, y - my, r))
+
+
 def _footprint_size(shape: str, rng: np.random.Generator, spec: WorldSpec) -> tuple[float, ...]:
     """The footprint of a standing or low obstacle of `shape`, from the world's size distributions."""
     sizes = spec.obstacles
@@ -189,6 +236,10 @@ def _footprint_size(shape: str, rng: np.random.Generator, spec: WorldSpec) -> tu
         return (uniform(rng, sizes.prism), float(rng.choice(sizes.prism_sides)))
     if shape in ("plus", "ell", "gate"):
         return (uniform(rng, sizes.bar.length), uniform(rng, sizes.bar.width))
+    if shape == "polygon":
+        return random_polygon(rng, uniform(rng, sizes.round))
+    if shape == "cluster":
+        return random_cluster(rng, sizes.round)
     raise ValueError(f"{shape!r} has no standing size; known: {SHAPES}")
 
 

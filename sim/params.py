@@ -81,8 +81,9 @@ class Randomize:
 
 
 # Appended only: a family's index seeds its worlds and loops. `novel` is the validation family (new
-# obstacle kinds, never trained on), `unknown` the held-out test family.
-FAMILIES = ("sparse", "dense", "unknown", "novel")
+# obstacle kinds, never trained on), `unknown` the held-out test family, `assorted` a training family of
+# random shapes (acquire.mixed).
+FAMILIES = ("sparse", "dense", "unknown", "novel", "assorted")
 
 Span = tuple[float, float]  # metres, an inclusive range [lo, hi] drawn uniformly
 

@@ -1,7 +1,8 @@
 """Procedural textures (numpy + cv2) written once to a PNG cache, so PyBullet can load them by file.
 
 Each family draws from its own `Palette` (hue bands and patterns): `sparse` and `dense` share one,
-`unknown` and `novel` share none with them or with each other.
+`assorted` takes their hues with patterns of its own, `unknown` and `novel` share none with them or with
+each other.
 """
 
 from __future__ import annotations
@@ -155,6 +156,27 @@ def weave(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
     return _two_tone(along % 2 == 0, a, b)
 
 
+def vstripes(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
+    n = int(rng.integers(3, 9))
+    j = np.indices((SIZE, SIZE))[1] * n * 2 // SIZE
+    return _two_tone(j % 2 == 0, a, b)
+
+
+def plaid(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
+    """Crossing bands: `b` where a horizontal and a vertical band meet, half-tones where one passes."""
+    n = int(rng.integers(2, 6))
+    i, j = np.indices((SIZE, SIZE)) * n * 2 // SIZE
+    weight = ((i % 2 == 0).astype(np.float64) + (j % 2 == 0)) / 2.0
+    return (weight[..., None] * _u8(b) + (1.0 - weight[..., None]) * _u8(a)).astype(np.uint8)
+
+
+def speckle(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
+    """Fine value noise between `a` and `b`: concrete, carpet, painted plaster."""
+    cells = int(rng.integers(16, 48))
+    field = cv2.resize(rng.random((cells, cells)), (SIZE, SIZE), interpolation=cv2.INTER_LINEAR)
+    return (field[..., None] * _u8(b) + (1.0 - field[..., None]) * _u8(a)).astype(np.uint8)
+
+
 Pattern = Callable[[np.random.Generator, Rgb, Rgb], np.ndarray]
 
 
@@ -175,9 +197,13 @@ class Palette:
 KNOWN = Palette(KNOWN_HUES, 0.15, (checker, hstripes), (tiles, planks),
                 {"box": (0.7, 0.2, 0.2), "cylinder": (0.2, 0.3, 0.7), "wall": (0.6, 0.6, 0.6),
                  "brick_wall": (0.6, 0.3, 0.2)}, (0.6, 0.6, 0.6))
+# The training family of assorted shapes: the known hues, patterns found in no other family.
+ASSORTED = Palette(KNOWN_HUES, 0.15, (vstripes, plaid, speckle), (tiles, planks, speckle), {},
+                   (0.6, 0.6, 0.6))
 UNKNOWN = Palette(UNKNOWN_HUES, 0.0, (dots, diagonal, blobs), (terrazzo, blobs), {}, (0.6, 0.2, 0.6))
 NOVEL = Palette(NOVEL_HUES, 0.0, (rings, chevron, mosaic), (weave, mosaic), {}, (0.75, 0.7, 0.15))
-PALETTES: dict[str, Palette] = {"sparse": KNOWN, "dense": KNOWN, "unknown": UNKNOWN, "novel": NOVEL}
+PALETTES: dict[str, Palette] = {"sparse": KNOWN, "dense": KNOWN, "unknown": UNKNOWN, "novel": NOVEL,
+                                 "assorted": ASSORTED}
 
 
 def write_png(img: np.ndarray) -> Path:

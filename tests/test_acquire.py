@@ -15,6 +15,7 @@ from pipeline.runtime.errors import ConfigError
 SMALL = ["profile=tiny", "acquire.bags=2", "acquire.bags_per_world=1", "acquire.heldout.bags=1",
          "acquire.validation_family.bags=0", "acquire.recording_distance=1.0"]
 NO_VALIDATION = "acquire.validation_family.bags=0"
+NO_ASSORTED = "acquire.mixed.assorted.bags=0"
 
 
 def _bag_hashes(directory: Path) -> dict[str, str]:
@@ -30,7 +31,7 @@ def one_worker_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict
 
 def test_plan_splits_bags_into_seeded_worlds() -> None:
     jobs = plan(compose(["acquire.bags=25", "acquire.bags_per_world=10", "acquire.heldout.bags=3",
-                         "acquire.patrol.loops=0", NO_VALIDATION]))
+                         "acquire.patrol.loops=0", NO_VALIDATION, NO_ASSORTED]))
     assert [(j.family, j.recordings, j.recorded_before) for j in jobs] == [
         ("dense", 10, 0), ("dense", 10, 10), ("dense", 5, 20), ("unknown", 3, 0)]
     assert len({j.world_seed for j in jobs}) == len(jobs)
@@ -44,10 +45,13 @@ def test_plan_rejects_a_heldout_family_equal_to_the_training_family() -> None:
 
 def test_plan_records_mixed_families_with_their_own_changes_to_the_world() -> None:
     cfg = compose(["acquire.bags=3", "acquire.bags_per_world=2", "acquire.heldout.bags=1", NO_VALIDATION,
-                   "acquire.patrol.loops=0", "+acquire.mixed.sparse={bags:3,obstacle_count:[4,6]}"])
+                   "acquire.patrol.loops=0", "acquire.mixed.assorted.bags=3",
+                   "+acquire.mixed.sparse={bags:3,obstacle_count:[4,6]}"])
     jobs = plan(cfg)
     assert [(j.family, j.recordings) for j in jobs] == [
-        ("dense", 2), ("dense", 1), ("sparse", 2), ("sparse", 1), ("unknown", 1)]
+        ("dense", 2), ("dense", 1), ("assorted", 2), ("assorted", 1), ("sparse", 2), ("sparse", 1),
+        ("unknown", 1)]
+    assert jobs[2].world["obstacle_count"] == [10, 14]  # the default mix's own count
     sparse = [j for j in jobs if j.family == "sparse"]
     assert sparse[0].world["obstacle_count"] == [4, 6]
     assert jobs[0].world["obstacle_count"] == list(cfg.world.obstacle_count)  # the training world's own
@@ -59,7 +63,8 @@ def test_plan_records_mixed_families_with_their_own_changes_to_the_world() -> No
 
 
 def test_plan_records_the_validation_family_apart_with_the_training_sizes() -> None:
-    small = ["acquire.bags=2", "acquire.bags_per_world=2", "acquire.heldout.bags=1", "acquire.patrol.loops=0"]
+    small = ["acquire.bags=2", "acquire.bags_per_world=2", "acquire.heldout.bags=1", "acquire.patrol.loops=0",
+             NO_ASSORTED]
     jobs = plan(compose([*small, "acquire.validation_family.bags=3"]))
     assert [(j.family, j.recordings) for j in jobs] == [
         ("dense", 2), ("unknown", 1), ("novel", 2), ("novel", 1)]

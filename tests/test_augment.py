@@ -14,15 +14,18 @@ from pipeline.learning.augment import (
     Augmenter,
     binomial_blur,
     flip_horizontal,
+    hue_rotation,
     translate_and_zoom,
 )
 from pipeline.runtime import config
 
-NO_AUGMENTATION = Augmentation(flip=False, color_gain=0.0, channel_mix=0.0, contrast=0.0, brightness=0.0,
-                               blur=0.0, noise_std=0.0, shift_x_px=0.0, shift_y_px=0.0, scale=0.0)
+NO_AUGMENTATION = Augmentation(flip=False, hue_deg=0.0, color_gain=0.0, channel_mix=0.0, contrast=0.0,
+                               brightness=0.0, blur=0.0, noise_std=0.0, shift_x_px=0.0, shift_y_px=0.0,
+                               scale=0.0)
 # each part alone, at a strength that must show
 PARTS: dict[str, dict[str, Any]] = {
-    "flip": {"flip": True}, "color_gain": {"color_gain": 0.3}, "channel_mix": {"channel_mix": 0.2},
+    "flip": {"flip": True}, "hue_deg": {"hue_deg": 90.0}, "color_gain": {"color_gain": 0.3},
+    "channel_mix": {"channel_mix": 0.2},
     "contrast": {"contrast": 0.5}, "brightness": {"brightness": 30.0}, "blur": {"blur": 1.0},
     "noise_std": {"noise_std": 10.0}, "shift_x_px": {"shift_x_px": 3.0}, "shift_y_px": {"shift_y_px": 3.0},
     "scale": {"scale": 0.2}}
@@ -124,6 +127,31 @@ def test_channel_mix_lends_other_channels_a_bounded_share() -> None:
     green_blue = out[:, 1:]
     assert green_blue.max() > 0 and green_blue.max() <= 0.1 * 200 + 1e-3
     torch.testing.assert_close(out[:, 0], torch.full_like(out[:, 0], 200.0))  # its own gain unchanged
+
+
+def test_hue_rotation_keeps_greys_and_turns_primaries_into_each_other() -> None:
+    third = hue_rotation(torch.deg2rad(torch.tensor([120.0, -120.0])))
+    red = torch.tensor([1.0, 0.0, 0.0])
+    torch.testing.assert_close(third[0] @ red, torch.tensor([0.0, 1.0, 0.0]), atol=1e-6, rtol=0)
+    torch.testing.assert_close(third[1] @ red, torch.tensor([0.0, 0.0, 1.0]), atol=1e-6, rtol=0)
+    turns = hue_rotation(torch.linspace(-3.0, 3.0, 7))
+    grey = torch.full((3,), 0.4)
+    torch.testing.assert_close(turns @ grey, grey.expand(7, 3))
+    colour = torch.tensor([0.9, 0.3, 0.1])
+    torch.testing.assert_close((turns @ colour).sum(1), torch.full((7,), 1.3))  # the channel sum stays
+    torch.testing.assert_close(turns @ turns.transpose(1, 2), torch.eye(3).expand(7, 3, 3))  # a rotation
+
+
+def test_hue_augmentation_keeps_grey_frames_and_recolours_coloured_ones() -> None:
+    _, labels, mask = obstacle_on_the_left(32)
+    grey = torch.full((32, 8, 16, 3), 120, dtype=torch.uint8)
+    unchanged = augmenter(hue_deg=180.0)(grey, labels, mask)[0]
+    torch.testing.assert_close(unchanged, torch.full((32, 3, 8, 16), 120.0))
+    red = torch.zeros(32, 8, 16, 3, dtype=torch.uint8)
+    red[..., 0] = 200
+    out = augmenter(hue_deg=180.0)(red, labels, mask)[0]
+    dominant = out.mean(dim=(2, 3)).argmax(1)
+    assert set(dominant.tolist()) == {0, 1, 2}  # turned into greens and blues as well
 
 
 def test_translation_moves_the_content_by_the_given_pixels() -> None:

@@ -16,9 +16,9 @@ from pipeline.runtime.config import compose
 from pipeline.runtime.errors import ConfigError
 from sim.control.motion import Blind, Motion
 from sim.grid import LabelGrid
-from sim.obstacles import ObstacleSpec
+from sim.obstacles import Obstacle, ObstacleSpec
 from sim.params import RobotParams, WorldSpec
-from sim.rollout.episode import Contact, EpisodeResult, Limits, run_episode
+from sim.rollout.episode import Contact, EpisodeResult, Limits, run_episode, touched_obstacle
 from sim.rollout.scenarios import bounding_circle
 from sim.simulator import Simulator
 from sim.types import Pose2D
@@ -114,9 +114,9 @@ def test_wilson_interval_matches_values_computed_by_hand() -> None:
         wilson_interval(11, 10)
 
 
-def collided(bearing_deg: float, reversing: bool = False) -> EpisodeResult:
+def collided(bearing_deg: float, reversing: bool = False, touched: str = "") -> EpisodeResult:
     b = math.radians(bearing_deg)
-    contact = Contact(12.0, (1.0, 2.0, 0.5), (0.27 * math.cos(b), 0.27 * math.sin(b)), reversing)
+    contact = Contact(12.0, (1.0, 2.0, 0.5), (0.27 * math.cos(b), 0.27 * math.sin(b)), reversing, touched)
     return EpisodeResult(False, 1, 4, 1, 12.0, 5.0, 0.0, False, contact=contact)
 
 
@@ -134,6 +134,15 @@ def test_collisions_are_head_on_within_the_angle_and_side_swipes_beyond() -> Non
     failure = failure_of(collided(45.0))
     assert (failure.x, failure.y, failure.time_s, failure.bearing_deg) == (1.0, 2.0, 12.0, 45.0)
     assert classify(EpisodeResult(True, 4, 4, 0, 80.0, 16.0, 0.2, False), SETTINGS, 0.2) is None
+
+
+def test_a_contact_names_the_obstacle_it_touched_or_the_wall() -> None:
+    plus = Obstacle(ObstacleSpec("plus", 2.0, 0.0, (0.8, 0.2), height=0.35), 0.4, -1)
+    post = Obstacle(ObstacleSpec("cylinder", 0.0, 2.0, (0.05,), height=1.2), 0.05, -1)
+    assert touched_obstacle([plus, post], (2.0, 0.41)) == "plus 0.35m"  # the bar's end, 1 cm off
+    assert touched_obstacle([plus, post], (0.0, 1.94)) == "cylinder 1.20m"
+    assert touched_obstacle([plus, post], (-5.0, -5.0)) == "wall"
+    assert failure_of(collided(45.0, touched="plus 0.35m")).touched == "plus 0.35m"
 
 
 def test_a_camera_collision_is_misjudged_only_when_the_oracle_saw_what_the_camera_called_free() -> None:

@@ -16,7 +16,16 @@ import pytest
 
 from pipeline.runtime.config import compose, container
 from sim.bullet import connect, p
-from sim.obstacles import FAMILY_SHAPES, Footprints, ObstacleSpec, placed_footprint, random_obstacle
+from sim.obstacles import (
+    CLUSTER_PART,
+    FAMILY_SHAPES,
+    Footprints,
+    ObstacleSpec,
+    placed_footprint,
+    random_cluster,
+    random_obstacle,
+    random_polygon,
+)
 from sim.params import FAMILIES, Randomize, RobotParams, WorldSpec
 from sim.simulator import Simulator
 from sim.types import Pose2D
@@ -48,7 +57,8 @@ def kind(o: ObstacleSpec, spec: WorldSpec) -> str:
     sizes = spec.obstacles
     if o.height <= sizes.low.height[1]:
         return "low"
-    thin = o.shape not in ("wall", "brick_wall") and half_width(o) <= sizes.post.radius[1]
+    slab_or_wide = o.shape in ("wall", "brick_wall", "polygon", "cluster")  # never drawn as posts
+    thin = not slab_or_wide and half_width(o) <= sizes.post.radius[1]
     return "post" if thin else "standing"
 
 
@@ -84,6 +94,19 @@ def test_draw_follows_the_fractions_and_the_size_ranges(family: str, post: float
         elif o.shape in ("plus", "ell", "gate"):
             assert sizes.bar.length[0] <= o.size[0] <= sizes.bar.length[1], o
             assert sizes.bar.width[0] <= o.size[1] <= sizes.bar.width[1], o
+        elif o.shape == "polygon":  # convex, counter-clockwise, within the round sizes' reach
+            corners = np.reshape(o.size, (-1, 2))
+            edges = np.roll(corners, -1, axis=0) - corners
+            turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+            assert len(corners) >= 3 and (turns > 0).all(), o  # every corner turns left
+            assert np.hypot(*corners.T).max() <= sizes.round[1], o
+        elif o.shape == "cluster":  # 2 or 3 cylinders, each touching another
+            x, y, r = np.reshape(o.size, (-1, 3)).T
+            lo, hi = CLUSTER_PART * np.asarray(sizes.round)
+            assert 2 <= len(r) <= 3 and ((lo <= r) & (r <= hi)).all(), o
+            gaps = np.hypot(x[:, None] - x, y[:, None] - y) - r[:, None] - r
+            np.fill_diagonal(gaps, np.inf)
+            assert (gaps.min(axis=1) < 0).all(), o  # overlaps its neighbour: one footprint
         if o.shape == "dome":  # the cap rests on a plinth: no wider than it and above the floor
             assert o.size[0] <= min(sizes.round[1], 0.8 * o.height) + 1e-12, o
         if o.shape == "cone":
@@ -145,11 +168,13 @@ NOVEL = [ObstacleSpec("cone", 0.0, 0.0, (0.4, 0.1), 1.1, yaw=0.4),
          ObstacleSpec("dome", 0.0, 0.0, (0.3,), 0.9),
          ObstacleSpec("gate", 0.0, 0.0, (1.1, 0.2), 1.2, yaw=0.7),
          ObstacleSpec("stack", 0.0, 0.0, (0.9, 0.5), 1.0, yaw=-0.5),
-         ObstacleSpec("stack", 0.0, 0.0, (0.6, 0.4), 0.3)]  # a low one
+         ObstacleSpec("stack", 0.0, 0.0, (0.6, 0.4), 0.3),  # a low one
+         ObstacleSpec("polygon", 0.0, 0.0, random_polygon(np.random.default_rng(0), 0.4), 0.8, yaw=0.3),
+         ObstacleSpec("cluster", 0.0, 0.0, random_cluster(np.random.default_rng(1), (0.15, 0.5)), 0.3)]
 
 
 @pytest.mark.parametrize("obstacle", NOVEL, ids=lambda o: f"{o.shape}-{o.height}")
-def test_the_laser_sees_novel_shapes_where_their_footprint_is(client: int, obstacle: ObstacleSpec) -> None:
+def test_the_laser_sees_compound_shapes_where_their_footprint_is(client: int, obstacle: ObstacleSpec) -> None:
     spec = replace(world("novel"), obstacle_count=(0, 0))
     obstacle = replace(obstacle, x=1.0, y=0.5)
     built = build_world(client, spec, extra_obstacles=(obstacle,))

@@ -67,6 +67,8 @@ def test_family_shape_sets() -> None:
     assert shapes["unknown"].isdisjoint(shapes["sparse"] | shapes["dense"])
     assert shapes["novel"] == {"cone", "dome", "gate", "stack"}
     assert shapes["novel"].isdisjoint(shapes["sparse"] | shapes["dense"] | shapes["unknown"])
+    assert {"polygon", "cluster"} <= shapes["assorted"] <= {"polygon", "cluster", "box", "cylinder"}
+    assert shapes["assorted"].isdisjoint(shapes["unknown"] | shapes["novel"])  # neither held-out kind
 
 
 def hue_band(rgba: tuple[float, ...]) -> str:
@@ -82,7 +84,7 @@ def hue_band(rgba: tuple[float, ...]) -> str:
 
 
 def test_unknown_and_novel_palettes_are_disjoint(client: int) -> None:
-    worlds = [build_world(client, spec(family)) for family in ("sparse", "dense")]
+    worlds = [build_world(client, spec(family)) for family in ("sparse", "dense", "assorted")]
     known = [hue_band(o.spec.rgba) for world in worlds for o in world.obstacles]
     unknown = [hue_band(o.spec.rgba) for o in build_world(client, spec("unknown")).obstacles]
     novel = [hue_band(o.spec.rgba) for o in build_world(client, spec("novel")).obstacles]

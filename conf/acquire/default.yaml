@@ -6,8 +6,11 @@ defaults:
 bags: 400                 # recordings of the training family (world group)
 bags_per_world: 2         # recordings per generated world: 2 gives 230 worlds of obstacle looks (12 gave 39)
 workers: 0                # simulator processes; 0 = one per core
-mixed: {}                 # more known families for the training pool, e.g. {sparse: {bags: 150,
-                          # obstacle_count: [4, 6]}}: the training world's settings with these changed
+mixed:                    # more families for the training pool (and val's new worlds): the training world's
+                          # settings with these changed; add one with +acquire.mixed.sparse={bags:150}
+  assorted:               # shape randomization: irregular prisms and clusters (conf/world/assorted.yaml)
+    bags: 200
+    obstacle_count: [10, 14]
 heldout:                  # a second family recorded alongside, the test split; its worlds take
   family: unknown         # the training world's settings, only the family (shapes, looks) changes
   bags: 60

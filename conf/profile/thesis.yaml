@@ -8,6 +8,9 @@ acquire:
   recording_distance: 4.0
   safe_d: 0.35
   bags: 180
+  mixed:
+    assorted:
+      bags: 0             # the thesis recorded its own families only
 grid:
   positions: 31
   ranges: 5
@@ -21,6 +24,7 @@ train:
   select_on: val_loss     # the thesis judges its runs by the validation loss curve (4.3.4)
   augment:                # the thesis names no augmentation: the recorded frames as they are
     flip: false
+    hue_deg: 0.0
     color_gain: 0.0
     channel_mix: 0.0
     contrast: 0.0

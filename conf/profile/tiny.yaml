@@ -7,6 +7,9 @@ acquire:
     bags: 2
   validation_family:
     bags: 2
+  mixed:
+    assorted:
+      bags: 0             # the tiny run records the training family alone (tests count its bags)
   patrol:
     loops: 1
     families: [sparse]

@@ -16,6 +16,7 @@ stream: auto              # auto: stream from the file only above max_dataset_mi
 shuffle_buffer_chunks: 16 # streaming: chunks (extract.chunk_frames each) in memory to draw batches from
 augment:                  # per frame, drawn anew each batch; 0 (false) turns a part off (pipeline/learning/augment.py)
   flip: true              # left-right, with the range axis of labels and mask reversed
+  hue_deg: 180.0          # hue rotation about the grey axis drawn from +- hue_deg: obstacles of any colour
   color_gain: 0.15        # per-channel gain drawn from 1 +- color_gain
   channel_mix: 0.05       # each channel takes up to +- this share of each other: a small hue/white-balance shift
   contrast: 0.2           # scale about the frame's mean grey, drawn from 1 +- contrast

@@ -40,6 +40,7 @@ class Failure:
     x: float
     y: float
     bearing_deg: float | None = None  # collisions: the touched point from the direction of travel
+    touched: str = ""  # collisions: the obstacle's shape and height, or "wall"
     stuck: bool | None = None  # timeouts
 
 
@@ -57,7 +58,8 @@ def classify(result: EpisodeResult, settings: FailureSettings, control_dt: float
         if grids is not None and grid is not None and _perception_miss(*grids, grid, bearing, settings):
             kind = "misjudged"
         x, y, _ = contact.pose
-        return Failure(kind, contact.time_s, x, y, bearing_deg=round(math.degrees(bearing), 1))
+        return Failure(kind, contact.time_s, x, y, bearing_deg=round(math.degrees(bearing), 1),
+                       touched=contact.touched)
     if not result.trajectory:
         raise ValueError("a failed episode without a contact needs its trajectory to judge the timeout")
     x, y, _ = result.trajectory[-1]

@@ -1,8 +1,8 @@
 """Batched training-time augmentation, vectorized over the batch (no Python loop per sample):
 
 - a left-right flip that mirrors the range axis of the labels;
-- photometric: per-channel gain and a small channel mix (white balance, hue), contrast about the frame's
-  mean grey, brightness, a blend toward a 3x3 blur, pixel noise;
+- photometric: a hue rotation, per-channel gain and a small channel mix (white balance), contrast about
+  the frame's mean grey, brightness, a blend toward a 3x3 blur, pixel noise;
 - geometric: a random translation of a few pixels and a small zoom, labels unchanged.
 
 Why the labels may stay when the image moves (tiago's camera, 80x64, 58 x 48 degrees, 1 m up, pitched 35
@@ -13,6 +13,12 @@ tilt: on the floor 1 m ahead that is 3 cm, 3 m ahead 13 cm, under the grid's 0.2
 (16 over 3 m), and a tilt the robot's rocking when it brakes produces as well. A 5 % zoom moves the frame's
 edges by the same 1.5 degrees and its centre not at all. Larger moves would stop being label-preserving,
 so the defaults stay at this scale (vertical smaller than horizontal: the far rows are the sensitive ones).
+
+Why the hue turns all the way round: what makes an obstacle is its shape against the floor, not its colour,
+yet the training families draw their colours from three hue bands (sim/textures.py), so without it a
+network may learn that only those hues stand up. A rotation about the grey axis keeps every grey, every
+pixel's channel sum and every edge between two colours, so it changes what the colours are, not where
+they change.
 
 The colour steps compose into one affine map per frame, one batched product (einsum) after the uint8 ->
 float conversion; each part is a few memory passes over the batch. The default chain costs about 10 ms of
@@ -38,6 +44,7 @@ class Augmentation:
     """Switches of `cfg.train.augment` (documented in conf/train/default.yaml); a zero turns a part off."""
 
     flip: bool
+    hue_deg: float      # rotation of every colour about the grey axis drawn from +- hue_deg degrees
     color_gain: float   # per-channel gain drawn from 1 +- color_gain
     channel_mix: float  # each channel takes up to +- channel_mix of each other channel
     contrast: float     # scale about the frame's mean grey, 1 +- contrast
@@ -50,11 +57,23 @@ class Augmentation:
 
     @property
     def colour(self) -> bool:
-        return self.color_gain > 0 or self.channel_mix > 0 or self.contrast > 0 or self.brightness > 0
+        return (self.hue_deg > 0 or self.color_gain > 0 or self.channel_mix > 0 or self.contrast > 0
+                or self.brightness > 0)
 
     @property
     def geometric(self) -> bool:
         return self.shift_x_px > 0 or self.shift_y_px > 0 or self.scale > 0
+
+
+def hue_rotation(angles: Tensor) -> Tensor:
+    """(N, 3, 3) rotations of RGB by `angles` (N,) radians about the grey axis (1, 1, 1) / sqrt(3)
+    (Rodrigues' formula): greys stay, hues turn."""
+    n = angles.shape[0]
+    axis = torch.full((3,), 3.0 ** -0.5, device=angles.device)
+    cross = axis[0] * torch.tensor([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]],
+                                   device=angles.device)  # the axis' cross-product matrix
+    cos, sin = angles.cos().view(n, 1, 1), angles.sin().view(n, 1, 1)
+    return cos * torch.eye(3, device=angles.device) + sin * cross + (1.0 - cos) * torch.outer(axis, axis)
 
 
 def flip_horizontal(images: Tensor, labels: Tensor, mask: Tensor,
@@ -135,13 +154,15 @@ class Augmenter:
         return out, labels, mask
 
     def _colour(self, images: Tensor) -> Tensor:
-        """Gain, channel mix, contrast and brightness as one affine map per frame: out = A x + b with
-        A = contrast * (diag(gain) + mix) and b = (1 - contrast) * mean grey + brightness."""
+        """Hue, gain, channel mix, contrast and brightness as one affine map per frame: out = A x + b with
+        A = contrast * (diag(gain) + mix) hue and b = (1 - contrast) * mean grey + brightness."""
         aug, n, device = self.aug, images.shape[0], images.device
         colour = torch.diag_embed(1.0 + aug.color_gain * self._spread(n, 3))
         if aug.channel_mix > 0:
             off_diagonal = 1.0 - torch.eye(3, device=device)
             colour = colour + aug.channel_mix * self._spread(n, 3, 3) * off_diagonal
+        if aug.hue_deg > 0:  # drawn only when on: a chain without it draws what it drew before hue existed
+            colour = colour @ hue_rotation(torch.deg2rad(aug.hue_deg * self._spread(n)))
         contrast = (1.0 + aug.contrast * self._spread(n)).view(-1, 1, 1)
         offset = aug.brightness * self._spread(n).view(-1, 1, 1)
         if aug.contrast > 0:

@@ -16,6 +16,7 @@ import numpy as np
 
 from sim.control.motion import Controller, Point, goal_reached
 from sim.geometry import to_robot
+from sim.obstacles import Footprints, Obstacle, placed_footprint
 from sim.robot import arc
 from sim.rollout.scenarios import LoopShape
 from sim.simulator import Simulator
@@ -27,6 +28,7 @@ Observe = Callable[[Simulator], Any]
 Grid = TypeVar("Grid", bound="np.ndarray | None")
 # Directions probed around the refused pose for the touched point: 5 degree steps.
 CONTACT_DIRECTIONS = np.linspace(-math.pi, math.pi, 72, endpoint=False)
+WALL_OR_OBSTACLE_M = 0.05  # a touched point farther than this from every obstacle's footprint is the wall's
 
 
 @dataclass(frozen=True)
@@ -55,12 +57,14 @@ class LoopSettings:
 @dataclass(frozen=True)
 class Contact:
     """A collision: when, the robot's true pose (world frame; a refused move leaves it where it decided),
-    and the touched point of its rim in its own frame (x ahead, y left), found on the world's footprints."""
+    the touched point of its rim in its own frame (x ahead, y left), found on the world's footprints,
+    and what it touched."""
 
     time_s: float
     pose: tuple[float, float, float]
     point: tuple[float, float]
     reversing: bool  # the refused move went backwards
+    touched: str = ""  # the obstacle's shape and height (`touched_obstacle`), or "wall"
 
     @property
     def bearing(self) -> float:
@@ -96,9 +100,23 @@ def contact_of(sim: Simulator, pose: Pose2D, command: Command, dt: float, robot_
     target = arc(pose, v, w, dt)  # as the robot computed it before refusing it
     rim = [(target.x + robot_radius * math.cos(target.yaw + a),
             target.y + robot_radius * math.sin(target.yaw + a)) for a in CONTACT_DIRECTIONS]
-    x, y = to_robot(min(rim, key=lambda point: sim.world.clearance(*point)), pose)
+    deepest = min(rim, key=lambda point: sim.world.clearance(*point))
+    x, y = to_robot(deepest, pose)
     return Contact(float(sim.time), (float(pose.x), float(pose.y), float(pose.yaw)), (float(x), float(y)),
-                   bool(v < 0))
+                   bool(v < 0), touched_obstacle(sim.world.obstacles, deepest))
+
+
+def touched_obstacle(obstacles: Sequence[Obstacle], point: tuple[float, float]) -> str:
+    """The obstacle whose footprint lies nearest `point`, as "shape height", e.g. "plus 0.35m" (low
+    obstacles and posts show in the height and the shape), or "wall" when no obstacle is within 5 cm."""
+    best, name = math.inf, "wall"
+    for obstacle in obstacles:
+        footprint = Footprints()
+        footprint.add(*placed_footprint(obstacle.spec))
+        distance = footprint.clearance(*point)
+        if distance < best:
+            best, name = distance, f"{obstacle.shape} {obstacle.spec.height:.2f}m"
+    return name if best < WALL_OR_OBSTACLE_M else "wall"
 
 
 def run_episode(sim: Simulator, goals: Sequence[Point], controller: Controller, observe: Observe,
