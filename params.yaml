@@ -237,6 +237,7 @@ train:
   steps_per_epoch: 300
   eval_batch_size: 512
   precision: fp32
+  seed: null
   device: auto
   threads: 2
   select_on: val_auc

@@ -73,6 +73,7 @@ class LRRangeSettings:
 class TrainSettings(FitSettings):
     """`cfg.train`, typed: the loop's parameters (a FitSettings), the stage's device, threads and limits."""
 
+    seed: int | None            # the network's and batches' seed; None: the top-level `seed`
     device: str
     threads: int
     max_dataset_mib: float
@@ -93,6 +94,8 @@ def train_settings(tcfg: DictConfig) -> TrainSettings:
         raise ConfigError(f"train.precision={settings.precision!r}; expected one of {PRECISIONS}")
     if settings.stream not in STREAM_MODES:
         raise ConfigError(f"train.stream={settings.stream!r}; expected one of {STREAM_MODES}")
+    if settings.seed is not None and settings.seed < 0:
+        raise ConfigError(f"train.seed must be >= 0 or null, got {settings.seed}")
     for key in ("batch_size", "epochs", "steps_per_epoch", "eval_batch_size", "shuffle_buffer_chunks"):
         if getattr(settings, key) < 1:
             raise ConfigError(f"train.{key} must be >= 1, got {getattr(settings, key)}")
@@ -119,7 +122,8 @@ def run(cfg: DictConfig) -> None:
         mean, std = data.mean, data.std
         model_cfg = container(cfg.model)
         image_size = reader.frame_shape[:2]
-        network = (int(cfg.seed), model_cfg, dataset.meta, image_size, mean, std, device)
+        seed = int(cfg.seed) if settings.seed is None else settings.seed
+        network = (seed, model_cfg, dataset.meta, image_size, mean, std, device)
         lr_range = None
         if settings.lr_range_test:
             sweep = settings.lr_range
@@ -135,7 +139,7 @@ def run(cfg: DictConfig) -> None:
             net=net.eval(), model_config=model_cfg, image_size=image_size, mean=mean, std=std,
             distances=dataset.meta.distances, range_edges=dataset.meta.range_edges,
             info={"best_epoch": result.best_epoch, "select_on": settings.select_on,
-                  "dataset_params_hash": dataset.meta.params_hash, "seed": int(cfg.seed)},
+                  "dataset_params_hash": dataset.meta.params_hash, "seed": seed},
         )
         save_model(model_dir / MODEL_FILE, model)
         export_onnx(model_dir / ONNX_FILE, model)  # the deployment export

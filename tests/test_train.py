@@ -45,6 +45,21 @@ def dataset_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_synthetic_dataset(tmp_path_factory.mktemp("data") / "dataset.h5", frames=480)
 
 
+def test_train_seed_alone_changes_the_weights_and_null_is_the_top_level_seed(tmp_path: Path,
+                                                                              dataset_path: Path) -> None:
+    short = {"epochs": 1, "steps_per_epoch": 3}
+    run(tiny_cfg(tmp_path / "top", dataset_path, **short))
+    run(tiny_cfg(tmp_path / "same", dataset_path, seed=int(config.compose().seed), **short))
+    run(tiny_cfg(tmp_path / "other", dataset_path, seed=3, **short))
+    top, same, other = (load_model(tmp_path / r / "model" / MODEL_FILE) for r in ("top", "same", "other"))
+    def same_weights(a: torch.nn.Module, b: torch.nn.Module) -> bool:
+        return all(torch.equal(value, b.state_dict()[key]) for key, value in a.state_dict().items())
+    assert same_weights(top.net, same.net) and not same_weights(top.net, other.net)
+    assert other.info["seed"] == 3
+    with pytest.raises(ConfigError, match=r"train\.seed must be >= 0"):
+        run(tiny_cfg(tmp_path / "bad", dataset_path, seed=-1, **short))
+
+
 @pytest.mark.parametrize("kind", ["mse", "bce"])
 def test_masked_target_changes_neither_loss_nor_gradient(kind: str) -> None:
     logits = torch.randn(4, 3, 2, requires_grad=True)

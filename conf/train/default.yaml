@@ -8,6 +8,8 @@ eval_batch_size: 512      # validation forward passes, no gradients
 precision: fp32           # fp32 | bf16 | auto (bf16 where the device computes it natively: AMX / AVX-512
                           # BF16 CPUs, CUDA from Ampere): the forward passes' autocast type. bf16 trains
                           # 1.3x faster here but closed fewer small-obstacle validation loops (performance.md)
+seed: null                # the weights' start, batch draws and augmentation; null: the top-level seed, which
+                          # also draws the worlds (a sweep of train.seed retrains on the same bags)
 device: auto              # auto (CUDA when present) | cpu | cuda
 threads: 2                # torch CPU threads
 select_on: val_auc        # val_auc (mean cell AUC on new worlds and the validation family) | val_loss; never test
