@@ -8,7 +8,7 @@ validation_families: [sparse, dense, novel]    # validation loops: never the hel
 arms: [camera, oracle, blind]  # the model; the laser grid (upper bound); no sensor (lower bound, must be 0)
 # The laptop plan: sized to the default run's time (docs/performance.md). Telling two models apart needs
 # hundreds of loops per family (a Wilson half-width of 0.045 near 0.95 takes 100): `+experiment=
-# thorough-drive`, on a Ray cluster where there is one (README "Running on a Ray cluster").
+# thorough-drive`, on a Ray cluster where there is one (docs/scaling.md "Running on a Ray cluster").
 loops:                    # per family, all driven by the camera
   validation: 20
   validation_small: 20    # the validation families' loops of thin posts and low obstacles

@@ -1,4 +1,4 @@
-# The jobs as Ray tasks (`pip install -e .[ray]`; README "Running on a Ray cluster"): one per world or
+# The jobs as Ray tasks (`pip install -e .[ray]`; docs/scaling.md "Running on a Ray cluster"): one per world or
 # patrol loop (acquire), one per episode (drive). acquire.workers / drive.workers > 0 caps the tasks in
 # flight (0: as many as the cluster takes). Outputs are those of `executor=local`.
 kind: ray
