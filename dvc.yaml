@@ -218,7 +218,7 @@ plots:
       template: linear
       x: distance_m
       y:
-        reports/evaluate/auc_per_distance.csv: [auc_val, auc_test_unknown]
-      title: AUC per intermediary distance (mean over the ranges)
+        reports/evaluate/auc_per_distance.csv: [auc_val, auc_test_unknown, auc_val_near_miss, auc_val_clear]
+      title: AUC per intermediary distance (mean over the ranges; val against near-miss / other negatives)
       x_label: distance ahead (m)
       y_label: ROC AUC

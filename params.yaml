@@ -275,10 +275,11 @@ evaluate:
   - - 12
     - 4
   sample_frames: 8
+  near_miss_rows: 2
 controller:
   memory:
     enabled: true
-    threshold: 0.45
+    threshold: 0.35
     free_level: 0.2
     rows:
     - 0

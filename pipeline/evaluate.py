@@ -16,7 +16,14 @@ from omegaconf import DictConfig
 from sklearn.metrics import roc_curve
 
 from pipeline.dataset.schema import Dataset, read_dataset
-from pipeline.evaluation.auc import AUCSummary, CellAUC, bootstrap_auc, cell_auc, summarize
+from pipeline.evaluation.auc import (
+    AUCSummary,
+    CellAUC,
+    bootstrap_auc,
+    cell_auc,
+    row_auc_by_negatives,
+    summarize,
+)
 from pipeline.evaluation.figures import plot_auc_heatmaps, plot_predictions, plot_roc
 from pipeline.learning.model_io import ONNX_FILE, ExportedModel, load_export
 from pipeline.runtime.cli import run_stage
@@ -39,6 +46,8 @@ class SplitResult:
     summary: AUCSummary
     groups: int                            # worlds (recording sessions) behind the frames
     families: dict[str, FamilyResult]      # the same figures on each family's frames alone
+    near_miss: np.ndarray                  # (P,) row AUC against the near-miss negatives alone
+    clear: np.ndarray                      # (P,) row AUC against the other negatives alone
 
 
 @dataclass
@@ -73,6 +82,7 @@ class EvaluateSettings:
     bootstrap: int                           # resamples of the worlds for the 95 % intervals
     roc_cells: tuple[tuple[int, int], ...]   # (distance index, range index) of roc.png
     sample_frames: int                       # rows of predictions.png
+    near_miss_rows: int                      # a negative with a positive this many rows beyond is a near miss
 
 
 def run(cfg: DictConfig) -> None:
@@ -91,7 +101,7 @@ def run(cfg: DictConfig) -> None:
             if len(indices) == 0:
                 continue
             probs = predict(export, dataset.images[indices], ecfg.batch_size)
-            results[split] = split_result(dataset, indices, probs, ecfg.bootstrap, seed, SPLIT_NAMES[split])
+            results[split] = split_result(dataset, indices, probs, ecfg, seed, SPLIT_NAMES[split])
         if "val" not in results:
             raise NoUsableInputError(f"{dataset_path}: no val frames to evaluate on")
         reports.mkdir(parents=True, exist_ok=True)
@@ -107,9 +117,10 @@ def run(cfg: DictConfig) -> None:
     write_json(reports / "metrics.json", evaluation_metrics(results, dataset, ecfg.bootstrap, monitor))
 
 
-def split_result(dataset: Dataset, indices: np.ndarray, probs: np.ndarray, reps: int, seed: int,
+def split_result(dataset: Dataset, indices: np.ndarray, probs: np.ndarray, ecfg: EvaluateSettings, seed: int,
                  name: str) -> SplitResult:
     """The AUC figures of one split's frames `indices` (predictions `probs`), overall and per family."""
+    reps = ecfg.bootstrap
     labels, mask, groups = dataset.labels[indices], dataset.mask[indices], dataset.frame_groups(indices)
     bags = dataset.bag_index[indices]
     frame_family = np.asarray(dataset.meta.bag_families, dtype=object)[bags]
@@ -125,7 +136,8 @@ def split_result(dataset: Dataset, indices: np.ndarray, probs: np.ndarray, reps:
             summary_of_family = summary  # the split's own frames
         families[family] = FamilyResult(int(own.sum()), len(np.unique(bags[own])), len(set(groups[own])),
                                         summary_of_family)
-    return SplitResult(indices, probs, cells, summary, len(set(groups)), families)
+    near_miss, clear = row_auc_by_negatives(probs, labels, mask, ecfg.near_miss_rows)
+    return SplitResult(indices, probs, cells, summary, len(set(groups)), families, near_miss, clear)
 
 
 def check_compatible(export: ExportedModel, dataset: Dataset, export_path: Path) -> None:
@@ -163,14 +175,18 @@ def write_auc_csv(path: Path, results: dict[str, SplitResult], dataset: Dataset)
 
 def write_auc_per_distance_csv(path: Path, results: dict[str, SplitResult], dataset: Dataset) -> None:
     """One row per intermediary distance: each split's mean AUC over the ranges and its 95 % interval
-    (`auc_val`, `auc_val_low`, `auc_val_high`, ...), the table `dvc plots` draws per distance."""
+    (`auc_val`, `auc_val_low`, `auc_val_high`, ...), the table `dvc plots` draws per distance, and the
+    same mean against the near-miss negatives alone and against the others (`auc_val_near_miss`,
+    `auc_val_clear`): why a row scores what it does."""
     header = ["distance_index", "distance_m"]
     for split in results:
         name = SPLIT_NAMES[split]
-        header += [f"auc_{name}", f"auc_{name}_low", f"auc_{name}_high"]
+        header += [f"auc_{name}", f"auc_{name}_low", f"auc_{name}_high", f"auc_{name}_near_miss",
+                   f"auc_{name}_clear"]
     rows = [[p, f"{distance:.4f}", *(f"{value:.6f}" for result in results.values()
                                      for value in (result.summary.per_distance[p],
-                                                   *result.summary.per_distance_ci[p]))]
+                                                   *result.summary.per_distance_ci[p],
+                                                   result.near_miss[p], result.clear[p]))]
             for p, distance in enumerate(dataset.meta.distances)]
     write_csv(path, header, rows)
 

@@ -183,3 +183,23 @@ def test_blur_keeps_flat_frames_and_spreads_a_point_binomially() -> None:
     point[:, :, 2, 2] = 16.0
     expected = torch.tensor([[1.0, 2.0, 1.0], [2.0, 4.0, 2.0], [1.0, 2.0, 1.0]])
     torch.testing.assert_close(binomial_blur(point)[0, 0, 1:4, 1:4], expected)
+
+
+def test_mirror_in_the_resampling_is_flipping_first() -> None:
+    frames = textured(4).permute(0, 3, 1, 2).float()
+    shift = torch.tensor([[1.5, -0.5], [0.0, 0.0], [-2.0, 1.0], [0.3, 0.2]])
+    zoom = torch.tensor([1.0, 1.0, 1.1, 0.95])
+    mirror = torch.tensor([True, True, False, True])
+    flipped_first = torch.where(mirror.view(-1, 1, 1, 1), frames.flip(3), frames)
+    torch.testing.assert_close(translate_and_zoom(frames, shift, zoom, mirror),
+                               translate_and_zoom(flipped_first, shift, zoom))
+
+
+def test_flip_with_the_geometric_parts_keeps_every_frame_consistent_with_its_labels() -> None:
+    # with a shift on, the flip happens inside the resampling: labels must follow it all the same
+    images, labels, mask = obstacle_on_the_left(64)
+    out_images, out_labels, out_mask = augmenter(flip=True, shift_x_px=1.0, scale=0.05)(images, labels, mask)
+    obstacle_right = out_images[:, :, :, -4:].mean(dim=(1, 2, 3)) > 100
+    assert 0 < obstacle_right.sum() < 64
+    assert torch.equal(out_labels[:, 1, -1].bool(), obstacle_right)
+    assert torch.equal(~out_mask[:, 0, -1], obstacle_right)

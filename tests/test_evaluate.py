@@ -14,7 +14,14 @@ from sklearn.metrics import roc_auc_score
 from test_train import tiny_cfg
 
 from pipeline import evaluate, train
-from pipeline.evaluation.auc import bootstrap_auc, cell_auc, summarize, weighted_auc
+from pipeline.evaluation.auc import (
+    bootstrap_auc,
+    cell_auc,
+    near_miss_negatives,
+    row_auc_by_negatives,
+    summarize,
+    weighted_auc,
+)
 from testing.datasets import SyntheticBag, write_synthetic_dataset
 
 # train on three worlds; val: new worlds of the trained family and two of a validation family; test: two
@@ -155,6 +162,29 @@ def test_evaluate_writes_per_cell_csv_roc_and_figures(evaluated: Path) -> None:
         assert (evaluated / name).stat().st_size > 1000
 
 
+def test_a_near_miss_is_a_known_negative_with_a_known_positive_just_beyond_in_its_range() -> None:
+    labels = np.zeros((1, 5, 2), np.uint8)
+    labels[0, 3, 0] = 1                  # range 0: obstacle at row 3
+    labels[0, 1, 1] = labels[0, 4, 1] = 1  # range 1: at row 1 and, unknown, at row 4
+    mask = np.ones((1, 5, 2), bool)
+    mask[0, 4, 1] = False
+    near = near_miss_negatives(labels, mask, rows_ahead=2)
+    assert near[0, :, 0].tolist() == [False, True, True, False, False]  # rows 1-2 lie 2 and 1 before it
+    assert near[0, :, 1].tolist() == [True, False, False, False, False]  # an unknown positive is no evidence
+
+
+def test_row_auc_by_negatives_separates_the_hard_negatives_from_the_easy_ones() -> None:
+    # one row, one range: positives score 0.8; near misses 0.9 (all ranked wrong), the others 0.1
+    labels = np.zeros((9, 2, 1), np.uint8)
+    labels[:3, 0, 0] = 1                 # positives at row 0
+    labels[3:6, 1, 0] = 1                # frames 3-5: free at row 0, the obstacle one row beyond
+    scores = np.zeros((9, 2, 1))
+    scores[:3, 0, 0], scores[3:6, 0, 0], scores[6:, 0, 0] = 0.8, 0.9, 0.1
+    near, clear = row_auc_by_negatives(scores, labels, np.ones((9, 2, 1), bool), rows_ahead=1)
+    assert near[0] == 0.0 and clear[0] == 1.0
+    assert cell_auc(scores, labels, np.ones((9, 2, 1), bool)).auc[0, 0] == 0.5  # the mix of the two
+
+
 def test_auc_per_distance_csv_is_each_splits_distance_rows_with_intervals(evaluated: Path) -> None:
     """The table `dvc plots` draws per distance: the metrics' per-distance means, one row per distance."""
     metrics = json.loads((evaluated / "metrics.json").read_text())
@@ -168,3 +198,6 @@ def test_auc_per_distance_csv_is_each_splits_distance_rows_with_intervals(evalua
                                                           float(row[f"auc_{split}_high"]))]
         expected = [bound for interval in metrics[split]["auc_per_distance_ci95"] for bound in interval]
         assert intervals == pytest.approx(expected, abs=1e-6)
+        for kind in ("near_miss", "clear"):  # AUCs where defined (NaN where a row has no such negatives)
+            values = np.array([float(row[f"auc_{split}_{kind}"]) for row in rows])
+            assert np.isfinite(values).any() and np.nanmin(values) >= 0 and np.nanmax(values) <= 1

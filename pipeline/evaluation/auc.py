@@ -38,6 +38,31 @@ def cell_auc(scores: np.ndarray, labels: np.ndarray, mask: np.ndarray) -> CellAU
     return CellAUC(auc=auc, n_pos=known_pos, n_neg=known_neg)
 
 
+def near_miss_negatives(labels: np.ndarray, mask: np.ndarray, rows_ahead: int) -> np.ndarray:
+    """(N, P, R) bool: the known negatives whose range holds a known positive within `rows_ahead` rows
+    farther on. The obstacle lies just beyond such a cell, so telling it free is a judgement of depth, the
+    camera's hardest; their share of a row's negatives grows with distance and falls again in the last
+    rows, where few cells lie beyond."""
+    positive = mask & (labels == 1)
+    beyond = np.zeros_like(positive)
+    for k in range(1, rows_ahead + 1):
+        beyond[:, :-k] |= positive[:, k:]
+    return mask & (labels == 0) & beyond
+
+
+def row_auc_by_negatives(scores: np.ndarray, labels: np.ndarray, mask: np.ndarray, rows_ahead: int
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Per distance (P,), the mean over ranges of the cell AUC of the positives against the near-miss
+    negatives alone (`near_miss_negatives`), and against the other negatives alone: a row's AUC mixes
+    the two, in shares that differ from row to row."""
+    near = near_miss_negatives(labels, mask, rows_ahead)
+    positive = mask & (labels == 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a row with no cell of both classes stays NaN
+        return (np.nanmean(cell_auc(scores, labels, positive | near).auc, axis=1),
+                np.nanmean(cell_auc(scores, labels, mask & ~near).auc, axis=1))
+
+
 def weighted_auc(scores: np.ndarray, positive: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """AUC of one cell under B weightings of its n frames at once (Mann-Whitney with tied scores
     counting half): scores (n,), positive (n,) bool, weights (B, n) -> (B,), NaN where a class is empty.

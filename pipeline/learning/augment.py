@@ -20,10 +20,14 @@ network may learn that only those hues stand up. A rotation about the grey axis 
 pixel's channel sum and every edge between two colours, so it changes what the colours are, not where
 they change.
 
-The colour steps compose into one affine map per frame, one batched product (einsum) after the uint8 ->
-float conversion; each part is a few memory passes over the batch. The default chain costs about 10 ms of
-CPU per batch of 64 frames at 80x64 (flip, gain and noise alone: 4 ms), against 50 ms for a LeNet step
-on one thread (bench/train's loop/compute ratio shows it).
+Cost: the colour steps, composed into one affine map per frame, run on planar float frames (N, 3, H, W),
+as one batched (3 x 3) by (3 x H*W) product; on channels-last pixels the same map was a (H*W x 3) by
+(3 x 3) product per frame, 9x slower. The blur and the noise run channels-last, the network's layout, where
+the depthwise blur is 15x faster than on planar frames. With the geometric parts on, the flip is folded
+into the resampling (a mirrored source grid), so no pass over the batch is spent on it. The default chain
+costs about 9 ms per batch of 64 frames at 80x64 on one thread, 17 ms before both changes (5 against
+10 ms on two); the resampling and the blur are most of what is left (bench/train prints its share of
+the loop's step).
 """
 
 from __future__ import annotations
@@ -76,19 +80,25 @@ def hue_rotation(angles: Tensor) -> Tensor:
     return cos * torch.eye(3, device=angles.device) + sin * cross + (1.0 - cos) * torch.outer(axis, axis)
 
 
+def flip_cells(labels: Tensor, mask: Tensor, which: Tensor) -> tuple[Tensor, Tensor]:
+    """Reverse the range axis of the labels and mask (N, P, R) of the frames selected by `which` (N,)
+    bool, because column 0 of the labels is the leftmost range."""
+    pick = which.view(-1, 1, 1)
+    return torch.where(pick, labels.flip(-1), labels), torch.where(pick, mask.flip(-1), mask)
+
+
 def flip_horizontal(images: Tensor, labels: Tensor, mask: Tensor,
                     which: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-    """Mirror the frames (N, H, W, 3) selected by `which` (N,) bool: image columns and label ranges
-    (N, P, R) both reverse, because column 0 of the labels is the leftmost range."""
-    pick_image, pick_cells = which.view(-1, 1, 1, 1), which.view(-1, 1, 1)
-    return (torch.where(pick_image, images.flip(2), images),
-            torch.where(pick_cells, labels.flip(-1), labels),
-            torch.where(pick_cells, mask.flip(-1), mask))
+    """Mirror the frames (N, H, W, 3) selected by `which` (N,) bool, image columns and label ranges both."""
+    return torch.where(which.view(-1, 1, 1, 1), images.flip(2), images), *flip_cells(labels, mask, which)
 
 
-def translate_and_zoom(images: Tensor, shift_px: Tensor, zoom: Tensor) -> Tensor:
+def translate_and_zoom(images: Tensor, shift_px: Tensor, zoom: Tensor,
+                       mirror: Tensor | None = None) -> Tensor:
     """Float frames (N, 3, H, W) resampled (bilinear, edges repeated) so that the content moves by
-    `shift_px` (N, 2) pixels (x right, y down) and is magnified `zoom` (N,) times about the centre."""
+    `shift_px` (N, 2) pixels (x right, y down) and is magnified `zoom` (N,) times about the centre; the
+    frames selected by `mirror` (N,) bool are mirrored left-right first (their source grid reversed:
+    the pixel centres are symmetric about 0, so the mirror is exact)."""
     n, _, height, width = images.shape
     device = images.device
 
@@ -99,6 +109,8 @@ def translate_and_zoom(images: Tensor, shift_px: Tensor, zoom: Tensor) -> Tensor
         return centres / zoom.view(-1, 1) - 2.0 * shift.view(-1, 1) / size
 
     xs, ys = source(width, shift_px[:, 0]), source(height, shift_px[:, 1])
+    if mirror is not None:
+        xs = torch.where(mirror.view(-1, 1), -xs, xs)
     grid = torch.stack(torch.broadcast_tensors(xs.view(n, 1, width), ys.view(n, height, 1)), dim=-1)
     return F.grid_sample(images, grid, mode="bilinear", padding_mode="border", align_corners=False)
 
@@ -134,15 +146,23 @@ class Augmenter:
 
     def __call__(self, images: Tensor, labels: Tensor, mask: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         aug, n = self.aug, images.shape[0]
-        if aug.flip:
-            which = self._uniform(n) < 0.5
-            images, labels, mask = flip_horizontal(images, labels, mask, which)
-        out = self._colour(images) if aug.colour else images.float()
-        out = out.permute(0, 3, 1, 2)  # NCHW view of channels-last memory, what the network takes
+        mirror = self._uniform(n) < 0.5 if aug.flip else None
+        if mirror is not None:
+            labels, mask = flip_cells(labels, mask, mirror)
+            if not aug.geometric:  # else the resampling mirrors the frames
+                images = torch.where(mirror.view(-1, 1, 1, 1), images.flip(2), images)
+        if not (aug.colour or aug.geometric or aug.blur > 0 or aug.noise_std > 0):
+            return images.float().permute(0, 3, 1, 2), labels, mask  # channels-last memory as it is
+        # planar float frames; the layout change is cheap on uint8 (a quarter of the bytes)
+        out = images.permute(0, 3, 1, 2).contiguous().float()
+        if aug.colour:
+            out = self._colour(images, out)
         if aug.geometric:
             shift = torch.tensor([aug.shift_x_px, aug.shift_y_px], device=out.device) * self._spread(n, 2)
             zoom = 1.0 + aug.scale * self._spread(n)
-            out = translate_and_zoom(out, shift, zoom).contiguous(memory_format=torch.channels_last)
+            out = translate_and_zoom(out, shift, zoom, mirror)
+        # channels-last from here: what the network runs in, and where the depthwise blur is fast (15x)
+        out = out.contiguous(memory_format=torch.channels_last)
         if aug.blur > 0:
             weight = aug.blur * self._uniform(n).view(-1, 1, 1, 1)
             out = torch.lerp(out, binomial_blur(out), weight)
@@ -153,9 +173,10 @@ class Augmenter:
             out = out.clamp_(0.0, 255.0)
         return out, labels, mask
 
-    def _colour(self, images: Tensor) -> Tensor:
-        """Hue, gain, channel mix, contrast and brightness as one affine map per frame: out = A x + b with
-        A = contrast * (diag(gain) + mix) hue and b = (1 - contrast) * mean grey + brightness."""
+    def _colour(self, images: Tensor, planar: Tensor) -> Tensor:
+        """Hue, gain, channel mix, contrast and brightness of the planar frames (N, 3, H, W) as one affine
+        map per frame: out = A x + b with A = contrast * (diag(gain) + mix) hue and b = (1 - contrast) *
+        mean grey (of the uint8 `images`) + brightness."""
         aug, n, device = self.aug, images.shape[0], images.device
         colour = torch.diag_embed(1.0 + aug.color_gain * self._spread(n, 3))
         if aug.channel_mix > 0:
@@ -168,9 +189,8 @@ class Augmenter:
         if aug.contrast > 0:
             grey = images[:, ::MEAN_STRIDE, ::MEAN_STRIDE].float().mean(dim=(1, 2, 3)).view(-1, 1, 1)
             offset = offset + (1.0 - contrast) * grey
-        # out[n, h, w, d] = sum_c A[n, d, c] x[n, h, w, c] + b[n]: einsum is a batched product here,
-        # several times faster than baddbmm with the broadcast offset (bench/train measures the loop)
-        out = torch.einsum("nhwc,ndc->nhwd", images.float(), contrast * colour)
+        # the offset added after the product: baddbmm would first copy its broadcast into the output
+        out = torch.bmm(contrast * colour, planar.view(n, 3, -1)).view(planar.shape)
         return out.add_(offset.view(-1, 1, 1, 1))
 
     def _uniform(self, *shape: int) -> Tensor:

@@ -1,7 +1,8 @@
 # Occupancy map in the odometry frame (sim/control/occupancy.py): what the grids showed stays on the way once it
 # left the 58 deg view, and what the camera later sees free is cleared.
 enabled: true
-threshold: 0.45           # a row above it places the obstacle at its tip (0.35 and 0.45 measured: 0.45)
+threshold: 0.35           # a row above it places the obstacle at its tip (0.30, 0.35, 0.45 on 120 validation loops
+                          # of the issue-15 model: 0.35, docs/experiments.md "Controller threshold")
 free_level: 0.2           # a tip before the rising row, below it, is seen free
 rows: [0, 10]             # rows used: farther ones see the walls
 cell: 0.1                 # m
