@@ -120,6 +120,7 @@ def _stage_command(*overrides: str) -> subprocess.CompletedProcess[str]:
     ("train.lr=", "train.lr = ''"),
     ("train.epochs=-1", "train.epochs = -1"),  # a negative count
     ("controller.memory.threshold=1.5", "controller.memory.threshold = 1.5"),  # a probability > 1
+    ("train.seed=-1", "train.seed = -1: expected a number >= 0"),  # null in conf/: any kind, still ranged
 ])
 @pytest.mark.faults
 def test_bad_value_on_the_command_line_is_one_line_and_exit_1(override: str, shown: str) -> None:

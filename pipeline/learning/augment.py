@@ -147,10 +147,10 @@ class Augmenter:
     def __call__(self, images: Tensor, labels: Tensor, mask: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         aug, n = self.aug, images.shape[0]
         mirror = self._uniform(n) < 0.5 if aug.flip else None
-        if mirror is not None:
+        if mirror is not None and aug.geometric:  # the resampling mirrors the frames
             labels, mask = flip_cells(labels, mask, mirror)
-            if not aug.geometric:  # else the resampling mirrors the frames
-                images = torch.where(mirror.view(-1, 1, 1, 1), images.flip(2), images)
+        elif mirror is not None:
+            images, labels, mask = flip_horizontal(images, labels, mask, mirror)
         if not (aug.colour or aug.geometric or aug.blur > 0 or aug.noise_std > 0):
             return images.float().permute(0, 3, 1, 2), labels, mask  # channels-last memory as it is
         # planar float frames; the layout change is cheap on uint8 (a quarter of the bytes)

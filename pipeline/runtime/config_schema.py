@@ -61,6 +61,8 @@ FRACTION_BELOW_ONE = Range(0, 1, high_open=True)
 # First matching pattern wins (fnmatch: `*` also spans dots), so specific names come before wildcards.
 RANGES: dict[str, Range] = {
     "seed": COUNT,
+    "train.seed": COUNT,                  # null (the top-level seed) passes as any kind
+    "evaluate.near_miss_rows": AT_LEAST_ONE,
     "grid.threshold": POSITIVE,           # metres, not a probability like the other thresholds
     "grid.positions": Range(2),
     "grid.ranges": AT_LEAST_ONE,
@@ -241,7 +243,7 @@ def problems(values: Mapping[str, Any], schema: Schema) -> list[str]:
         if kind_of(value) in ("int", "float"):
             bound = range_of(key)
             if bound is not None and not bound.admits(value):
-                what = _expected(kinds) if kinds else "a number"
+                what = _expected(kinds) if kinds and ANY not in kinds else "a number"
                 found.append(f"{shown} = {value!r}: expected {what} {bound.describe()}")
         elif isinstance(value, Mapping):
             for name, child in value.items():
