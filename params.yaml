@@ -154,6 +154,7 @@ acquire:
         - -2.0
         - 3.0
         clearance: 0.35
+        camera_margin: 0.1
         horizon: 1.5
         skip_blocked_row: true
       name: v3
@@ -293,6 +294,7 @@ controller:
     - -2.0
     - 3.0
     clearance: 0.55
+    camera_margin: 0.1
     horizon: 1.5
     skip_blocked_row: false
   name: v3

@@ -48,7 +48,7 @@ from pipeline.runtime.errors import ConfigError, InputFileError
 from pipeline.runtime.executor import ExecutorSettings, executor_settings, run_jobs, scratch_dir
 from pipeline.runtime.monitor import StageMonitor, write_json
 from pipeline.runtime.progress import progress
-from sim.control.controllers import AVOIDANCE, BLIND
+from sim.control.controllers import AVOIDANCE, BLIND, for_camera
 from sim.control.motion import Controller
 from sim.grid import LabelGrid
 from sim.params import FAMILIES, RobotParams, WorldSpec
@@ -177,9 +177,12 @@ class Worker:
         return self.geometry.laser(scan)
 
     def controller_for(self, arm: str) -> Controller:
-        context = self.context
-        params = {**context.controller, "name": BLIND} if arm == "blind" else context.controller
-        return self.geometry.controller(params, context.robot)
+        controller = self.context.controller
+        if arm == "blind":
+            params = {**controller, "name": BLIND}
+        else:  # the camera's grids place obstacles less exactly than the laser's: a wider berth
+            params = for_camera(controller) if arm == "camera" else controller
+        return self.geometry.controller(params, self.context.robot)
 
 
 def scenario_of(job: EpisodeJob, context: Context) -> Scenario:

@@ -66,6 +66,16 @@ def test_round_trip_through_rosbags(bag: Path) -> None:
     assert contents.metadata == {"family": "dense", "seed": "7"}
 
 
+def test_bag_metadata_has_one_layout_on_every_install(bag: Path) -> None:
+    """rosbags writes metadata.yaml (and its copy inside the MCAP file) with ruamel's C emitter when
+    ruamel.yaml.clib is installed and with the pure one otherwise, which folds long values onto a second
+    line: the same bag would hash differently by install. The project requires the C one (and it is
+    15 ms a bag faster); a folded type hash would mean the pure emitter wrote it."""
+    lines = (bag / "metadata.yaml").read_text().splitlines()
+    hashes = [line for line in lines if "type_description_hash:" in line]
+    assert len(hashes) == 5 and all("RIHS01_" in line for line in hashes)
+
+
 def test_round_trip_through_the_independent_mcap_reader(bag: Path) -> None:
     storage = next(bag.glob("*.mcap"))
     with storage.open("rb") as stream:

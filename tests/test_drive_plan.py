@@ -14,6 +14,7 @@ from pipeline.driving.failures import Failure, FailureSettings, classify
 from pipeline.evaluation.intervals import wilson_interval
 from pipeline.runtime.config import compose
 from pipeline.runtime.errors import ConfigError
+from sim.control.mapped import VersionThree
 from sim.control.motion import Blind, Motion
 from sim.grid import LabelGrid
 from sim.obstacles import Obstacle, ObstacleSpec
@@ -89,6 +90,18 @@ def test_small_obstacle_loops_hold_only_posts_and_low_obstacles_and_the_others_n
             kinds[job.loops].add("post" if thin else "low" if low else "standing")
     assert kinds == {"val": {"standing"}, "test": {"standing"}, "val_small": {"post", "low"},
                      "small": {"post", "low"}}
+
+
+def test_only_the_camera_arm_widens_the_map_clearance() -> None:
+    cfg = compose(["controller.memory.clearance=0.5", "controller.memory.camera_margin=0.15"])
+    worker = drive.Worker.load(drive.make_context(cfg, None))
+    clearance = {}
+    for arm in ("camera", "oracle"):
+        controller = worker.controller_for(arm)
+        assert isinstance(controller, VersionThree)
+        clearance[arm] = controller.memory.params.clearance
+    assert clearance == pytest.approx({"camera": 0.65, "oracle": 0.5})
+    assert isinstance(worker.controller_for("blind"), Blind)
 
 
 @pytest.mark.parametrize(("override", "message"), [

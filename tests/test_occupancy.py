@@ -10,7 +10,7 @@ import pytest
 
 from pipeline.labelling.oracle import laser_grid
 from pipeline.runtime.config import compose
-from sim.control.controllers import make_controller, make_memory
+from sim.control.controllers import for_camera, make_controller, make_memory
 from sim.control.mapped import VersionThree
 from sim.control.motion import Motion
 from sim.control.occupancy import MapParams, OccupancyMap
@@ -177,6 +177,24 @@ def test_the_config_builds_the_map_and_version_three() -> None:
     assert make_memory({**params["memory"], "enabled": False}, LAYOUT) is None
     with pytest.raises(ValueError, match=r"memory\.enabled"):
         make_controller({**params, "memory": {**params["memory"], "enabled": False}}, 0.5, 1.0, 0.5, LAYOUT)
+
+
+def test_camera_grids_keep_a_wider_berth_than_the_laser_grid() -> None:
+    """One obstacle 1 m ahead: the camera's map (clearance widened by `camera_margin`) must turn further
+    away from it than the laser's before a path is free; the config it came from is left as it was."""
+    params = dict(compose(["controller=v3", "controller.memory.camera_margin=0.2"]).controller)
+    turns = {}
+    for sensor, config in (("laser", params), ("camera", for_camera(params))):
+        controller = make_controller(config, max_linear=0.5, max_angular=1.0, half_fov=math.radians(29),
+                                     layout=LAYOUT)
+        assert isinstance(controller, VersionThree)
+        controller.memory.add(rising(2, 0), ORIGIN)
+        turns[sensor] = controller.memory.free_direction(ORIGIN, 0.0, 1.5, 1.0, math.radians(5))
+        assert controller.memory.params.clearance == pytest.approx(0.55 if sensor == "laser" else 0.75)
+    assert turns["camera"] > turns["laser"] > 0
+    assert params["memory"]["clearance"] == 0.55
+    no_margin = dict(compose(["controller=v3", "controller.memory.camera_margin=0"]).controller)
+    assert for_camera(no_margin) == no_margin
 
 
 def test_version_three_clears_its_map_when_stuck_and_not_while_it_progresses() -> None:

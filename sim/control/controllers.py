@@ -11,7 +11,7 @@ from sim.control.bug import VisBug
 from sim.control.intermediary import VersionOne, VersionTwo
 from sim.control.mapped import VersionThree
 from sim.control.motion import Blind, Controller, Motion
-from sim.control.occupancy import MapParams, OccupancyMap
+from sim.control.occupancy import CAMERA_MARGIN, MapParams, OccupancyMap
 from sim.grid import LabelGrid
 
 BLIND = "blind"  # the lower bound: no sensor, so no config of its own
@@ -22,6 +22,18 @@ def make_memory(params: Mapping[str, Any] | None, layout: LabelGrid) -> Occupanc
     if not params or not params.get("enabled", True):
         return None
     return OccupancyMap(layout, MapParams.from_dict(params))
+
+
+def for_camera(params: Mapping[str, Any]) -> dict[str, Any]:
+    """A controller config for camera grids: its map's `clearance` widened by the memory block's
+    `camera_margin`. The clearance is the robot's radius plus the error in where the grids place an
+    obstacle: a few cm for the laser's, while the camera's tips are a distance step (0.2 m) apart and its
+    grids miss some views of what they saw before, so it keeps a wider berth."""
+    memory = params.get("memory")
+    if not memory or not memory.get(CAMERA_MARGIN):
+        return dict(params)
+    clearance = float(memory["clearance"]) + float(memory[CAMERA_MARGIN])
+    return {**params, "memory": {**memory, "clearance": clearance}}
 
 
 def _version_one(motion: Motion, params: Mapping[str, Any], half_fov: float, layout: LabelGrid) -> Controller:

@@ -25,6 +25,8 @@ from sim.grid import LabelGrid
 from sim.typed import build_dataclass
 from sim.types import Pose2D
 
+CAMERA_MARGIN = "camera_margin"  # the memory block's key of the clearance added for camera grids
+
 
 @dataclass(frozen=True)
 class MapParams:
@@ -46,8 +48,9 @@ class MapParams:
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any]) -> MapParams:
-        """From a controller's `memory` block; its `enabled` switch belongs to the controller."""
-        return build_dataclass(cls, cfg, frozenset({"enabled"}))
+        """From a controller's `memory` block; its `enabled` switch belongs to the controller, and its
+        `camera_margin` to whoever feeds the map camera grids (`for_camera`)."""
+        return build_dataclass(cls, cfg, frozenset({"enabled", CAMERA_MARGIN}))
 
 
 class OccupancyMap:

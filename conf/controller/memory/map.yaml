@@ -11,7 +11,10 @@ hit: 1.0                  # log-odds per sighting: one sighting marks a cell occ
 miss: 0.4                 # log-odds per free view
 occupied: 0.5             # log-odds above which a cell blocks
 bounds: [-2.0, 3.0]       # log-odds clamp: a false alarm clears in a few free views
-clearance: 0.55           # m either side of a path: robot radius 0.27 plus the tips' error
+clearance: 0.55           # m either side of a path: robot radius 0.27 plus the laser grid's tips' error
+camera_margin: 0.1        # m of clearance added when camera grids fill the map (the drive's camera arm):
+                          # its tips are less exact (chosen on validation loops: docs/experiments.md
+                          # "Controller clearance")
 horizon: 1.5              # m of path checked; a detour's intermediary goal lies this far
 skip_blocked_row: false   # true: a row where every range rises at once after an earlier row rose (the way
                           # blocked, as the oracle marks it) places nothing. It lifts the oracle (dense 98 ->
