@@ -55,6 +55,13 @@ def test_the_bench_folder_is_listed() -> None:
 
 
 @pytest.mark.parametrize("name", BENCHES)
+def test_a_bench_runs_as_a_command(name: str) -> None:
+    """The docs run them as `bench/<name>`; without its interpreter line the shell would read the
+    Python as a shell script (the smoke runs below start them with the interpreter, so they miss it)."""
+    assert (BENCH / name).read_text().startswith("#!/usr/bin/env python\n")
+
+
+@pytest.mark.parametrize("name", BENCHES)
 def test_bench_smoke_run_prints_finite_positive_ratios(name: str) -> None:
     result = subprocess.run([sys.executable, str(BENCH / name), "--smoke"], cwd=ROOT, capture_output=True,
                             text=True, timeout=300)

@@ -37,6 +37,7 @@ patrol:                   # waypoint loops (the `loop` group, other seeds than d
       threshold: 0.45     # pinned: the laser grid is 0 or 1, so any threshold drives alike; tuning the
                           # camera's (controller.memory.threshold) re-records nothing
       clearance: 0.35     # m, drive's 0.55 less: loops pass obstacles closer, for near views at the side
+      camera_margin: 0.1  # pinned: unused on laser grids; changing the camera's re-records nothing
       skip_blocked_row: true  # the laser driver closes more loops with it (controller.memory says why)
   disturbance:            # DART: random yaw-rate offsets push the driver off its path; it recovers
     rate: 0.0             # rad/s, the largest offset (0: the driver alone)
