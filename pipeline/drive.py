@@ -177,11 +177,11 @@ class Worker:
         return self.geometry.laser(scan)
 
     def controller_for(self, arm: str) -> Controller:
-        controller = self.context.controller
+        params = self.context.controller
         if arm == "blind":
-            params = {**controller, "name": BLIND}
-        else:  # the camera's grids place obstacles less exactly than the laser's: a wider berth
-            params = for_camera(controller) if arm == "camera" else controller
+            params = {**params, "name": BLIND}
+        elif arm == "camera":  # its grids place obstacles less exactly than the laser's: a wider berth
+            params = for_camera(params)
         return self.geometry.controller(params, self.context.robot)
 
 

@@ -3,6 +3,7 @@ which paths it blocks; and version 3, the controller that steers on it."""
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -183,6 +184,8 @@ def test_camera_grids_keep_a_wider_berth_than_the_laser_grid() -> None:
     """One obstacle 1 m ahead: the camera's map (clearance widened by `camera_margin`) must turn further
     away from it than the laser's before a path is free; the config it came from is left as it was."""
     params = dict(compose(["controller=v3", "controller.memory.camera_margin=0.2"]).controller)
+    before = copy.deepcopy(params)
+    laser_clearance = float(params["memory"]["clearance"])
     turns = {}
     for sensor, config in (("laser", params), ("camera", for_camera(params))):
         controller = make_controller(config, max_linear=0.5, max_angular=1.0, half_fov=math.radians(29),
@@ -190,9 +193,10 @@ def test_camera_grids_keep_a_wider_berth_than_the_laser_grid() -> None:
         assert isinstance(controller, VersionThree)
         controller.memory.add(rising(2, 0), ORIGIN)
         turns[sensor] = controller.memory.free_direction(ORIGIN, 0.0, 1.5, 1.0, math.radians(5))
-        assert controller.memory.params.clearance == pytest.approx(0.55 if sensor == "laser" else 0.75)
+        widened = laser_clearance + (0.2 if sensor == "camera" else 0.0)
+        assert controller.memory.params.clearance == pytest.approx(widened)
     assert turns["camera"] > turns["laser"] > 0
-    assert params["memory"]["clearance"] == 0.55
+    assert params == before
     no_margin = dict(compose(["controller=v3", "controller.memory.camera_margin=0"]).controller)
     assert for_camera(no_margin) == no_margin
 
