@@ -236,7 +236,7 @@ train:
   batch_size: 64
   epochs: 40
   steps_per_epoch: 300
-  eval_batch_size: 512
+  eval_batch_size: 128
   precision: fp32
   seed: null
   device: auto

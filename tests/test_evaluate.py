@@ -50,6 +50,21 @@ def test_cell_auc_equals_sklearn_and_is_nan_for_single_class_cells() -> None:
     assert (cells.n_pos[0, 2], cells.n_neg[0, 2]) == (0, 3)
 
 
+def test_cell_auc_is_sklearns_in_every_cell_with_ties_and_unknown_frames() -> None:
+    rng = np.random.default_rng(3)
+    labels = (rng.random((400, 4, 3)) < 0.3).astype(np.uint8)
+    scores = np.round(labels * 0.2 + rng.random((400, 4, 3)), 1)  # coarse: many tied scores
+    mask = rng.random((400, 4, 3)) < 0.7
+    scores[~mask] = 5.0  # what unknown frames score must not matter
+    cells = cell_auc(scores, labels, mask)
+    for p, r in np.ndindex(4, 3):
+        known = mask[:, p, r]
+        assert cells.auc[p, r] == pytest.approx(roc_auc_score(labels[known, p, r], scores[known, p, r]))
+    scores[0, 1, 1], mask[0, 1, 1] = np.nan, True  # a diverged network: that cell has no AUC, not a number
+    after = cell_auc(scores, labels, mask)
+    assert math.isnan(after.auc[1, 1]) and np.isfinite(np.delete(after.auc.ravel(), 1 * 3 + 1)).all()
+
+
 def test_thesis_example_auc() -> None:
     scores = np.array([0.2, 0.4, 0.6, 0.9])[:, None, None]
     labels = np.array([0, 0, 1, 1], np.uint8)[:, None, None]

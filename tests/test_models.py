@@ -13,7 +13,7 @@ import torch
 from torch import nn
 
 from pipeline.learning.model_io import TrainedModel, export_onnx, load_export, load_model, save_model
-from pipeline.learning.models import MODELS, build_model, to_chw_float
+from pipeline.learning.models import MODELS, build_model, folded_for_inference, to_chw_float
 from pipeline.runtime import config
 from pipeline.runtime.errors import ConfigError
 
@@ -92,6 +92,22 @@ def test_export_runs_batch_norm_in_eval_mode_and_equals_eager(tmp_path: Path, cf
     assert not np.allclose(exported, train_mode, atol=1e-3)  # batch statistics would differ
     # one frame alone gives what it gives in a batch: no statistics of the batch are used
     np.testing.assert_allclose(export.predict(images[2]), exported[2], atol=1e-5)
+
+
+@pytest.mark.parametrize("cfg", BATCH_NORM_MODELS, ids=["resnet", "separable", "lenet-bn"])
+def test_folded_copy_is_the_eval_network_without_norms_and_leaves_it_training(cfg: dict[str, Any]) -> None:
+    net = trained(cfg).net.train()
+    before = {name: value.clone() for name, value in net.state_dict().items()}
+    folded = folded_for_inference(net)
+    images = to_chw_float(torch.from_numpy(frames(6)))
+    with torch.inference_mode():
+        expected = net.eval()(images)
+        net.train()
+        got = folded(images)
+    assert not any(isinstance(module, nn.BatchNorm2d) for module in folded.modules())
+    torch.testing.assert_close(got, expected, atol=1e-4, rtol=1e-4)
+    assert net.training and any(isinstance(module, nn.BatchNorm2d) for module in net.modules())
+    assert all(torch.equal(net.state_dict()[name], value) for name, value in before.items())
 
 
 def test_resnet_model_file_round_trips_with_its_running_statistics(tmp_path: Path) -> None:

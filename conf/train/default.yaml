@@ -4,7 +4,8 @@ lr_schedule: cosine       # constant | cosine (per batch, from lr down to 0 at t
 batch_size: 64
 epochs: 40                # 20 is 2x faster, but drives small obstacles worse (docs/performance.md)
 steps_per_epoch: 300
-eval_batch_size: 512      # validation forward passes, no gradients
+eval_batch_size: 128      # validation forward passes, no gradients: 128 runs 1.5x the rate of 512 on CPU (the
+                          # activations stay in cache; docs/performance.md)
 precision: fp32           # fp32 | bf16 | auto (bf16 where the device computes it natively: AMX / AVX-512
                           # BF16 CPUs, CUDA from Ampere): the forward passes' autocast type. bf16 trains
                           # 1.3x faster here but closed fewer small-obstacle validation loops (performance.md)

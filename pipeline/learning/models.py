@@ -3,12 +3,14 @@ from `cfg.model`: the LeNet of thesis 4.3 (Fig. 10) and a small residual network
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
 import torch
 from torch import Tensor, nn
+from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from pipeline.runtime.config import build_settings
 from pipeline.runtime.errors import ConfigError
@@ -208,3 +210,19 @@ def build_model(cfg: dict[str, Any], positions: int, ranges: int, image_size: Se
     if builder is None:
         raise ConfigError(f"model.name: unknown model {name!r}; registered: {', '.join(sorted(MODELS))}")
     return builder(cfg, positions, ranges, image_size, mean, std)
+
+
+def folded_for_inference(net: nn.Module) -> nn.Module:
+    """An eval-mode copy of `net` in which each convolution followed by a batch norm in one `nn.Sequential`
+    (every conv-norm pair of both networks) is one convolution: in eval mode a norm is a fixed affine map per
+    channel, so folding it into the conv's weights and bias computes the same function (up to float rounding)
+    with one pass over the activations fewer per norm. `net` itself is left as it is (training goes on)."""
+    folded = copy.deepcopy(net).eval()
+    for module in list(folded.modules()):
+        if not isinstance(module, nn.Sequential):
+            continue
+        for index in range(len(module) - 1):
+            conv, norm = module[index], module[index + 1]
+            if isinstance(conv, nn.Conv2d) and isinstance(norm, nn.BatchNorm2d):
+                module[index], module[index + 1] = fuse_conv_bn_eval(conv, norm), nn.Identity()
+    return folded

@@ -18,7 +18,7 @@ from pipeline.evaluation.auc import mean_auc
 from pipeline.learning.augment import Augmentation, Augmenter
 from pipeline.learning.frames import BatchSource, Frames
 from pipeline.learning.losses import masked_loss
-from pipeline.learning.models import to_chw_float
+from pipeline.learning.models import folded_for_inference, to_chw_float
 
 SELECTIONS = ("val_loss", "val_auc")
 SCHEDULES = ("constant", "cosine")
@@ -130,11 +130,12 @@ def train_steps(net: nn.Module, optimizer: torch.optim.Optimizer, batches: Batch
 
 def predict_logits(net: nn.Module, frames: Frames, indices: Tensor, batch_size: int,
                    dtype: torch.dtype | None = None) -> Tensor:
-    """Logits (n, P, R) of the frames `indices`, in eval mode, without augmentation."""
-    net.eval()
+    """Logits (n, P, R) of the frames `indices`, without augmentation, from an eval-mode copy of `net` with
+    its norms folded into the convolutions (`folded_for_inference`: 1.2x the rate on CPU)."""
+    inference = folded_for_inference(net)
     with torch.inference_mode():
         starts = range(0, len(indices), batch_size)
-        return torch.cat([forward(net, to_chw_float(frames.images[indices[s:s + batch_size]]), dtype)
+        return torch.cat([forward(inference, to_chw_float(frames.images[indices[s:s + batch_size]]), dtype)
                           for s in starts])
 
 
