@@ -242,6 +242,7 @@ train:
   device: auto
   threads: 2
   select_on: val_auc
+  validate_from: 0.0
   max_dataset_mib: 4096
   stream: auto
   shuffle_buffer_chunks: 16

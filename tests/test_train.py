@@ -151,6 +151,22 @@ def test_selection_on_val_auc(tmp_path: Path, dataset_path: Path) -> None:
     assert 0.5 < metrics["best_val_auc"] <= 1.0
 
 
+def test_validating_later_epochs_only_trains_alike_and_keeps_the_best_of_them(tmp_path: Path,
+                                                                              dataset_path: Path) -> None:
+    every, later = (tmp_path / "every", tmp_path / "later")
+    run(tiny_cfg(every, dataset_path, epochs=4, steps_per_epoch=10, select_on="val_loss"))
+    run(tiny_cfg(later, dataset_path, epochs=4, steps_per_epoch=10, select_on="val_loss", validate_from=0.5))
+    full, half = (np.genfromtxt(run_dir / "reports" / "loss.csv", delimiter=",", names=True)
+                  for run_dir in (every, later))
+    np.testing.assert_array_equal(half["train_loss"], full["train_loss"])  # validation changes no step
+    assert np.isnan(half["val_loss"][:2]).all()
+    np.testing.assert_array_equal(half["val_loss"][2:], full["val_loss"][2:])
+    kept = json.loads((later / "reports" / "metrics.json").read_text())["best_epoch"]
+    assert kept == 3 + int(np.argmin(full["val_loss"][2:]))
+    # the last epoch always validates, however late the first pass would come
+    assert train_settings(tiny_cfg(tmp_path, dataset_path, epochs=3, validate_from=0.9).train).validates(3)
+
+
 @pytest.mark.parametrize("stream", ["never", "always"])
 def test_training_never_reads_the_test_split(tmp_path: Path, dataset_path: Path, stream: str,
                                              monkeypatch: pytest.MonkeyPatch) -> None:

@@ -39,6 +39,12 @@ class FitSettings:
     augment: Augmentation
     eval_batch_size: int
     precision: str             # auto | fp32 | bf16: the forward passes' (autocast_dtype)
+    validate_from: float       # share of the epochs trained before the first validation (0: after each)
+
+    def validates(self, epoch: int) -> bool:
+        """Whether `epoch` (from 1) ends with a validation pass, and so may be the one kept: every epoch past
+        the first `validate_from` share of them, and always the last."""
+        return epoch > math.floor(self.validate_from * self.epochs) or epoch == self.epochs
 
 
 @dataclass
@@ -156,7 +162,8 @@ def fit(net: nn.Module, batches: BatchSource, val_frames: Frames, val_idx: Tenso
         on_epoch: Callable[[EpochRecord], None] = lambda r: None) -> FitResult:
     """Train for `epochs` x `steps_per_epoch` batches of `batches` (drawing from `generator`, as the
     augmentation does); keep the epoch best by `select_on` on the frames `val_idx` of `val_frames`
-    (a NaN score, e.g. no val cell with both classes, never counts as an improvement)."""
+    among those validated (`FitSettings.validates`; the others record NaN validation figures; a NaN
+    score, e.g. no val cell with both classes, never counts as an improvement)."""
     optimizer = torch.optim.Adam(net.parameters(), lr=settings.lr)
     scheduler = lr_scheduler(optimizer, settings.lr_schedule, settings.epochs * settings.steps_per_epoch)
     augmenter = Augmenter(settings.augment, batches.frame_shape, settings.batch_size, generator)
@@ -170,7 +177,8 @@ def fit(net: nn.Module, batches: BatchSource, val_frames: Frames, val_idx: Tenso
         train_loss = train_steps(net, optimizer, batches, augmenter, settings.loss,
                                  settings.steps_per_epoch, on_step, scheduler, dtype)
         seconds += time.perf_counter() - start
-        val_loss, val_auc = validate(net, val_frames, val_idx, settings, want_auc=by_auc)
+        val_loss, val_auc = (validate(net, val_frames, val_idx, settings, want_auc=by_auc)
+                             if settings.validates(epoch) else (math.nan, math.nan))
         record = EpochRecord(epoch, train_loss, val_loss, val_auc)
         history.append(record)
         score = val_auc if by_auc else -val_loss

@@ -67,6 +67,7 @@ RANGES: dict[str, Range] = {
     "grid.positions": Range(2),
     "grid.ranges": AT_LEAST_ONE,
     "extract.val_fraction": FRACTION_BELOW_ONE,
+    "train.validate_from": FRACTION_BELOW_ONE,
     "model.dropout": FRACTION_BELOW_ONE,
     "acquire.bags_per_world": AT_LEAST_ONE,
     "acquire.empty_every": COUNT,         # 0: no empty runs
