@@ -8,7 +8,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import rankdata
 
 
 @dataclass
@@ -25,20 +24,18 @@ class CellAUC:
 
 
 def cell_auc(scores: np.ndarray, labels: np.ndarray, mask: np.ndarray) -> CellAUC:
-    """roc_auc_score per cell of (N, P, R) scores over the frames whose label is known, for all cells at once:
-    the Mann-Whitney statistic from mid-ranks (tied scores count half, as in roc_auc_score). An unknown
-    frame is ranked above every known one, where it moves no known frame's rank. 2.7x faster than a
-    roc_auc_score call per cell (18k frames: 0.16 s against 0.44 s), paid after every training epoch."""
-    n, positions, ranges = scores.shape
-    known = mask.reshape(n, -1)
-    positive = known & (labels.reshape(n, -1) == 1)
-    ranks = rankdata(np.where(known, scores.reshape(n, -1), np.inf), axis=0)
-    n_pos, n_neg = positive.sum(axis=0), (known & ~positive).sum(axis=0)
-    wins = np.where(positive, ranks, 0.0).sum(axis=0) - n_pos * (n_pos + 1) / 2.0
-    pairs = n_pos * n_neg
-    auc = np.divide(wins, pairs, out=np.full(pairs.shape, np.nan), where=pairs > 0)
-    shape = (positions, ranges)
-    return CellAUC(auc=auc.reshape(shape), n_pos=n_pos.reshape(shape), n_neg=n_neg.reshape(shape))
+    """roc_auc_score's value per cell of (N, P, R) scores over the frames whose label is known: `weighted_auc`
+    with unit weights, which skips sklearn's input checks (0.15 s against 0.42 s for 18k frames, paid after
+    every training epoch)."""
+    _, positions, ranges = scores.shape
+    auc = np.full((positions, ranges), np.nan)
+    known_pos = (mask & (labels == 1)).sum(axis=0)
+    known_neg = (mask & (labels == 0)).sum(axis=0)
+    for p, r in zip(*np.nonzero((known_pos > 0) & (known_neg > 0)), strict=True):
+        known = mask[:, p, r]
+        unit = np.ones((1, int(known.sum())))
+        auc[p, r] = weighted_auc(scores[known, p, r], labels[known, p, r] == 1, unit)[0]
+    return CellAUC(auc=auc, n_pos=known_pos, n_neg=known_neg)
 
 
 def near_miss_negatives(labels: np.ndarray, mask: np.ndarray, rows_ahead: int) -> np.ndarray:
@@ -70,8 +67,11 @@ def weighted_auc(scores: np.ndarray, positive: np.ndarray, weights: np.ndarray) 
     """AUC of one cell under B weightings of its n frames at once (Mann-Whitney with tied scores
     counting half): scores (n,), positive (n,) bool, weights (B, n) -> (B,), NaN where a class is empty.
 
-    With unit weights this is roc_auc_score; with bootstrap counts it is the AUC of the resample.
+    With unit weights this is roc_auc_score; with bootstrap counts it is the AUC of the resample. A NaN
+    score (a diverged network) gives NaN: it has no place in the ranking.
     """
+    if np.isnan(scores).any():
+        return np.full(len(weights), np.nan)
     order = np.argsort(scores, kind="stable")
     sorted_scores, pos = scores[order], positive[order]
     w = weights[:, order].astype(np.float64)
