@@ -161,6 +161,7 @@ acquire:
       turn_step_deg: 10.0
       recovery_steps: 100
       progress: 0.3
+      release_margin_steps: null
       slow_speed: 0.3
       speed: 0.35
       gain: 2.0
@@ -242,7 +243,7 @@ train:
   device: auto
   threads: 2
   select_on: val_auc
-  validate_from: 0.0
+  validate_from: 0.5
   max_dataset_mib: 4096
   stream: auto
   shuffle_buffer_chunks: 16
@@ -302,6 +303,7 @@ controller:
   turn_step_deg: 10.0
   recovery_steps: 100
   progress: 0.3
+  release_margin_steps: null
   slow_speed: 0.3
   speed: 0.35
   gain: 2.0

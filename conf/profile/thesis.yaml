@@ -22,6 +22,7 @@ train:
   epochs: 15
   steps_per_epoch: 1000
   select_on: val_loss     # the thesis judges its runs by the validation loss curve (4.3.4)
+  validate_from: 0.0      # after every epoch: at a constant rate the best epoch can come early
   augment:                # the thesis names no augmentation: the recorded frames as they are
     flip: false
     hue_deg: 0.0

@@ -14,9 +14,9 @@ seed: null                # the weights' start, batch draws and augmentation; nu
 device: auto              # auto (CUDA when present) | cpu | cuda
 threads: 2                # torch CPU threads
 select_on: val_auc        # val_auc (mean cell AUC on new worlds and the validation family) | val_loss; never test
-validate_from: 0.0        # share of the epochs before the first validation pass (the last epoch always has one):
-                          # 0 validates after every epoch; 0.5 halves the passes (69 s of the 781 s here) and, with
-                          # the cosine schedule, kept the same epoch in every training measured (performance.md)
+validate_from: 0.5        # share of the epochs before the first validation pass (the last epoch always has one):
+                          # 0.5 validates the second half; with the cosine schedule no training measured kept an
+                          # earlier epoch, and the same model was kept in 69 s less (performance.md); 0: every epoch
 max_dataset_mib: 4096     # images up to this size are held in memory; a larger dataset streams (or is refused)
 stream: auto              # auto: stream from the file only above max_dataset_mib | always | never (refuse above it)
 shuffle_buffer_chunks: 16 # streaming: chunks (extract.chunk_frames each) in memory to draw batches from

@@ -1,6 +1,6 @@
 """The training loop: masked-loss Adam steps on augmented random batches (from memory or streamed from
-the file, a `BatchSource`), validation after every epoch, and the weights of the best validation epoch kept
-(the test split is never seen here)."""
+the file, a `BatchSource`), validation after each epoch past `validate_from`, and the weights of the best
+validation epoch kept (the test split is never seen here)."""
 
 from __future__ import annotations
 
