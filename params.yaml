@@ -161,7 +161,6 @@ acquire:
       turn_step_deg: 10.0
       recovery_steps: 100
       progress: 0.3
-      release_margin_steps: null
       slow_speed: 0.3
       speed: 0.35
       gain: 2.0
@@ -303,7 +302,6 @@ controller:
   turn_step_deg: 10.0
   recovery_steps: 100
   progress: 0.3
-  release_margin_steps: null
   slow_speed: 0.3
   speed: 0.35
   gain: 2.0

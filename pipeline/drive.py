@@ -11,8 +11,9 @@ episode with its class (pipeline/driving/failures.py).
 
 Reads `paths.model` (its ONNX export `model.onnx`, run by onnxruntime) and `paths.bags` when the camera
 arm runs (`drive.arms`); drives the `loop` group's loops, the oracle on the `grid` group's threshold;
-writes `paths.reports.drive` (`metrics.json`, `table.csv`, `failures.csv`, and with the camera arm
-`prototype.json`, `drive.mp4`, `bag_predictions.mp4`; `episodes/` holds the episodes written as bags).
+writes `paths.reports.drive` (`metrics.json`, `table.csv`, `failures.csv`, `episodes.csv`, and with the
+camera arm `prototype.json`, `drive.mp4`, `bag_predictions.mp4`; `episodes/` holds the episodes written as
+bags).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from pipeline.bags.transfer import write_bag_files
 from pipeline.driving import prototype
 from pipeline.driving.episode_bag import EPISODES, EpisodeBags, EpisodeRecorder, episode_name, record_episode
 from pipeline.driving.failures import CLASSES, Failure, FailureSettings, classify
+from pipeline.driving.paired import EPISODE_COLUMNS, EPISODES_FILE
 from pipeline.driving.settings import DriveSettings, ObstacleShares, PrototypeSettings
 from pipeline.driving.video import write_bag_video, write_drive_video
 from pipeline.evaluation.intervals import wilson_interval
@@ -480,6 +482,14 @@ def write_failures(path: Path, outcomes: list[EpisodeOutcome]) -> int:
     return len(rows)
 
 
+def write_episodes(path: Path, outcomes: list[EpisodeOutcome]) -> None:
+    """episodes.csv: one line per episode, in plan order (what `pipeline.compare_loops` pairs)."""
+    rows = [[o.job.loops, o.job.family, o.job.index, o.job.seed, o.job.arm, str(o.result.success).lower(),
+             "" if o.failure is None else o.failure.kind, round(o.result.time_s, 2),
+             o.result.waypoints_reached] for o in outcomes]
+    write_csv(path, EPISODE_COLUMNS, rows)
+
+
 def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: list[EpisodeOutcome],
                     drive: DriveSettings, threshold: float) -> dict[str, Any]:
     """The four tests of thesis 4.4.3 by name, each with its numbers and pass/fail."""
@@ -567,6 +577,7 @@ def run(cfg: DictConfig) -> None:
         monitor.record(len(outcomes), "episodes")
     write_table(out / "table.csv", rows)
     failed = write_failures(out / "failures.csv", outcomes)
+    write_episodes(out / EPISODES_FILE, outcomes)
     if tests:
         write_json(out / "prototype.json", tests)
     passed = sum(bool(test["passed"]) for test in tests.values())

@@ -19,6 +19,7 @@ from omegaconf import DictConfig
 
 from pipeline import drive
 from pipeline.driving import prototype
+from pipeline.driving.paired import pair, paired_rows, read_episodes
 from pipeline.driving.video import heatmap
 from pipeline.labelling.oracle import laser_grid
 from pipeline.learning.model_io import load_export
@@ -144,7 +145,8 @@ def test_stage_writes_its_outputs_the_same_for_any_worker_count(tmp_path: Path, 
         out = tmp_path / "reports" / "drive"
         metrics = json.loads((out / "metrics.json").read_text())
         outputs[workers] = ((out / "table.csv").read_text(), (out / "failures.csv").read_text(),
-                            json.loads((out / "prototype.json").read_text()))
+                            json.loads((out / "prototype.json").read_text()),
+                            (out / "episodes.csv").read_text())
     for key in ("test_camera_success_rate_sparse", "test_oracle_success_rate_sparse",
                 "test_blind_success_rate_sparse", "val_camera_success_rate_dense",
                 "val_oracle_success_rate_dense", "val_small_camera_success_rate_dense",
@@ -173,6 +175,17 @@ def test_stage_writes_its_outputs_the_same_for_any_worker_count(tmp_path: Path, 
     [blind] = [row for row in failures if row["arm"] == "blind"]
     assert (blind["set"], blind["family"], blind["class"]) == ("test", "sparse", "head_on")
     assert all(row["class"] in ("head_on", "side_swipe", "misjudged", "timeout") for row in failures)
+    episodes = list(csv.DictReader(io.StringIO(outputs[1][3])))
+    assert len(episodes) == 8 and sum(row["success"] == "false" for row in episodes) == len(failures)
+    def failed(row: dict[str, str]) -> tuple[str, ...]:
+        return row["set"], row["family"], row["loop"], row["arm"], row["class"]
+
+    assert [failed(row) for row in episodes if row["success"] == "false"] == [failed(row) for row in failures]
+    # The paired reader takes the stage's file: a run against itself agrees with the table, loop for loop.
+    runs = read_episodes(out), read_episodes(out)
+    paired = {(row.set, row.arm, row.family): row for row in paired_rows(*runs, pair(*runs)[0])}
+    assert {key: (row.successes_a, row.only_a + row.only_b) for key, row in paired.items()} == {
+        (row["set"], row["arm"], row["family"]): (int(row["successes"]), 0) for row in table}
     assert set(outputs[1][2]) == {"unknown_obstacles", "empty_areas", "correct_distances", "correct_ranges"}
     assert metrics["prototype_total"] == 4
     assert outputs[1] == outputs[2]

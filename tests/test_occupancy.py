@@ -194,7 +194,7 @@ def test_camera_grids_keep_a_wider_berth_than_the_laser_grid() -> None:
         controller.memory.add(rising(2, 0), ORIGIN)
         turns[sensor] = controller.memory.free_direction(ORIGIN, 0.0, 1.5, 1.0, math.radians(5))
         widened = laser_clearance + (0.2 if sensor == "camera" else 0.0)
-        assert controller.memory.clearance == pytest.approx(widened)
+        assert controller.memory.params.clearance == pytest.approx(widened)
     assert turns["camera"] > turns["laser"] > 0
     assert params == before
     no_margin = dict(compose(["controller=v3", "controller.memory.camera_margin=0"]).controller)
@@ -214,26 +214,3 @@ def test_version_three_clears_its_map_when_stuck_and_not_while_it_progresses() -
     for step in range(1, 5):                               # 0.4 m closer each step: never stalled
         moving.act(EMPTY, Pose2D(0.4 * step, 0.0, 0.0), (5.0, 0.0))
     assert len(moving.memory.occupied()) == 1
-
-
-def test_version_three_drops_the_margin_while_stalled_and_takes_it_back_on_progress() -> None:
-    """An obstacle 0.55 m beside the way: blocked at clearance 0.45 + margin 0.2, free at 0.45. After
-    `release_margin_steps` steps without progress the controller takes the way without the margin; once
-    it comes `progress` m closer to the goal, the margin is back. Without the setting it never drops."""
-    goal = (5.0, 0.0)
-    controllers = [VersionThree(MOTION, fresh(margin=0.2), slow_speed=0.2, turn_step_deg=10.0,
-                                recovery_steps=100, progress=0.3, release_margin_steps=release)
-                   for release in (2, None)]
-    for controller in controllers:
-        controller.memory.add(rising(2, 0), Pose2D(0.0, 0.55, 0.0))   # its tip 1 m ahead of that pose
-        assert controller.memory.blocked(ORIGIN, np.array([0.0]), 1.5)[0]
-    releasing, never = controllers
-    for _ in range(2):                                   # the goal's first step, then one stalled
-        assert releasing.act(None, ORIGIN, goal).angular != 0.0 and releasing.memory.with_margin
-    assert releasing.act(None, ORIGIN, goal).angular == pytest.approx(0.0)   # the second stalled: straight on
-    assert not releasing.memory.with_margin
-    releasing.act(None, Pose2D(0.5, 0.0, 0.0), goal)     # 0.5 m closer: progress
-    assert releasing.memory.with_margin
-    for _ in range(10):
-        never.act(None, ORIGIN, goal)
-    assert never.memory.with_margin and never.memory.blocked(ORIGIN, np.array([0.0]), 1.5)[0]

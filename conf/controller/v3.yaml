@@ -8,8 +8,6 @@ name: v3
 turn_step_deg: 10.0       # step of the search for a free direction around the goal direction
 recovery_steps: 100       # steps (20 s at 5 Hz) without coming `progress` m closer to the goal: clear the map
 progress: 0.3             # m
-release_margin_steps: null  # steps without `progress` after which the map drops memory.margin (the camera's
-                          # camera_margin) until the goal comes closer again; null: never
 slow_speed: 0.3           # m/s while something lies on the map ahead
 # MoveTowardsGoal (eq. 11, eq. 12)
 speed: 0.35               # m/s cruise: more views per metre than 0.5 (measured: fewer collisions)

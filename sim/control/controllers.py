@@ -25,14 +25,15 @@ def make_memory(params: Mapping[str, Any] | None, layout: LabelGrid) -> Occupanc
 
 
 def for_camera(params: Mapping[str, Any]) -> dict[str, Any]:
-    """A controller config for camera grids: its map's clearance widened by the memory block's
-    `camera_margin` (as the map's `margin`). The clearance is the robot's radius plus the error in where
-    the grids place an obstacle: a few cm for the laser's, while the camera's tips are a distance step
-    (0.2 m) apart and its grids miss some views of what they saw before, so it keeps a wider berth."""
+    """A controller config for camera grids: its map's `clearance` widened by the memory block's
+    `camera_margin`. The clearance is the robot's radius plus the error in where the grids place an
+    obstacle: a few cm for the laser's, while the camera's tips are a distance step (0.2 m) apart and its
+    grids miss some views of what they saw before, so it keeps a wider berth."""
     memory = params.get("memory")
     if not memory or not memory.get(CAMERA_MARGIN):
         return dict(params)
-    return {**params, "memory": {**memory, "margin": float(memory[CAMERA_MARGIN])}}
+    clearance = float(memory["clearance"]) + float(memory[CAMERA_MARGIN])
+    return {**params, "memory": {**memory, "clearance": clearance}}
 
 
 def _version_one(motion: Motion, params: Mapping[str, Any], half_fov: float, layout: LabelGrid) -> Controller:
@@ -55,10 +56,8 @@ def _version_three(motion: Motion, params: Mapping[str, Any], half_fov: float, l
     memory = make_memory(params["memory"], layout)
     if memory is None:
         raise ValueError("controller v3 steers on its map: controller.memory.enabled must be true")
-    release = params.get("release_margin_steps")
     return VersionThree(motion, memory, float(params["slow_speed"]), float(params["turn_step_deg"]),
-                        int(params["recovery_steps"]), float(params["progress"]),
-                        None if release is None else int(release))
+                        int(params["recovery_steps"]), float(params["progress"]))
 
 
 def _visbug(motion: Motion, params: Mapping[str, Any], half_fov: float, layout: LabelGrid) -> Controller:

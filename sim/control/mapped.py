@@ -23,16 +23,13 @@ class VersionThree(Controller):
     """
 
     def __init__(self, motion: Motion, memory: OccupancyMap, slow_speed: float, turn_step_deg: float,
-                 recovery_steps: int, progress: float, release_margin_steps: int | None = None) -> None:
+                 recovery_steps: int, progress: float) -> None:
         super().__init__(motion)
         self.memory = memory
         self.slow_speed = slow_speed
         self.turn_step = math.radians(turn_step_deg)
         self.recovery_steps = recovery_steps  # steps without `progress` m towards the goal: clear the map
         self.progress = progress
-        # Steps without progress after which the map's margin (the camera's wider berth) is dropped until
-        # the goal comes closer again: a berth that closes every gap strands the robot (None: never).
-        self.release_margin_steps = release_margin_steps
         self.reset()
 
     def reset(self) -> None:
@@ -54,14 +51,8 @@ class VersionThree(Controller):
             self.memory.reset()
             self.side, self.best, self.stalled = 0.0, distance, 0
 
-    def release_margin_when_stalled(self) -> None:
-        """Keep the map's margin while the robot progresses; drop it after `release_margin_steps` without."""
-        release = self.release_margin_steps
-        self.memory.with_margin = release is None or self.stalled < release
-
     def act(self, grid: np.ndarray | None, pose: Pose2D, goal: Point) -> Command:
         self.recover_when_stuck(pose, goal)
-        self.release_margin_when_stalled()
         if grid is not None:
             self.memory.add(grid, pose)
         to_goal = bearing(pose, goal)

@@ -45,7 +45,6 @@ class MapParams:
     clearance: float           # m either side of a path: the robot's radius plus the tips' error
     horizon: float             # m of path checked ahead
     skip_blocked_row: bool     # every range rising at once after an earlier row rose places nothing
-    margin: float = 0.0        # m added to `clearance` (the camera's grids: `for_camera`) unless released
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any]) -> MapParams:
@@ -70,16 +69,9 @@ class OccupancyMap:
         # once the first add clipped them all. The same numbers as a pass over the whole map, at a tenth.
         self._box: tuple[int, int, int, int] | None = None
         self._clipped = False
-        self.with_margin = True  # a controller stalled by the margin's wider berth may drop it (v3)
-
-    @property
-    def clearance(self) -> float:
-        """m kept either side of a path now: `clearance`, plus the `margin` unless it is released."""
-        return self.params.clearance + self.params.margin if self.with_margin else self.params.clearance
 
     def reset(self) -> None:
         self.log_odds[:] = 0.0
-        self.with_margin = True
         self._occupied = None
         self._box, self._clipped = None, False
 
@@ -143,7 +135,7 @@ class OccupancyMap:
 
     def blocked(self, pose: Pose2D, angles: np.ndarray, length: float) -> np.ndarray:
         """Per direction (rad from the heading, left positive): whether an occupied cell lies within
-        `clearance` (the property) of the straight path `length` m long from the robot along it."""
+        `clearance` of the straight path `length` m long from the robot along it."""
         points = self.occupied()
         if not len(points):
             return np.zeros(len(angles), bool)
@@ -151,7 +143,7 @@ class OccupancyMap:
         heading = pose.yaw + np.asarray(angles)[:, None]
         c, s = np.cos(heading), np.sin(heading)
         along, across = dx * c + dy * s, dy * c - dx * s
-        inside = (along > 0) & (along < length) & (np.abs(across) < self.clearance)
+        inside = (along > 0) & (along < length) & (np.abs(across) < self.params.clearance)
         return np.asarray(inside.any(axis=1))  # an array: `angles` is 1-D (the stubs allow a scalar)
 
     def free_direction(self, pose: Pose2D, target_bearing: float, length: float, side: float,
