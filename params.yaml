@@ -234,7 +234,7 @@ train:
   lr: 0.001
   lr_schedule: cosine
   batch_size: 64
-  epochs: 40
+  epochs: 30
   steps_per_epoch: 300
   eval_batch_size: 128
   precision: fp32

@@ -2,7 +2,8 @@ loss: bce                 # bce | mse (the thesis)
 lr: 0.001                 # the peak: cosine starts here
 lr_schedule: cosine       # constant | cosine (per batch, from lr down to 0 at the last step)
 batch_size: 64
-epochs: 40                # 20 is 2x faster, but drives small obstacles worse (docs/performance.md)
+epochs: 30                # as good on 720 validation loops as 40, in 3/4 of the time; 20 drives small obstacles
+                          # worse (docs/performance.md)
 steps_per_epoch: 300
 eval_batch_size: 128      # validation forward passes, no gradients: 128 runs 1.5x the rate of 512 on CPU (the
                           # activations stay in cache; docs/performance.md)
