@@ -154,11 +154,12 @@ def test_selection_on_val_auc(tmp_path: Path, dataset_path: Path) -> None:
 def test_validating_later_epochs_only_trains_alike_and_keeps_the_best_of_them(tmp_path: Path,
                                                                               dataset_path: Path) -> None:
     every, later = (tmp_path / "every", tmp_path / "later")
-    run(tiny_cfg(every, dataset_path, epochs=4, steps_per_epoch=10, select_on="val_loss"))
+    run(tiny_cfg(every, dataset_path, epochs=4, steps_per_epoch=10, select_on="val_loss", validate_from=0.0))
     run(tiny_cfg(later, dataset_path, epochs=4, steps_per_epoch=10, select_on="val_loss", validate_from=0.5))
     full, half = (np.genfromtxt(run_dir / "reports" / "loss.csv", delimiter=",", names=True)
                   for run_dir in (every, later))
     np.testing.assert_array_equal(half["train_loss"], full["train_loss"])  # validation changes no step
+    assert np.isfinite(full["val_loss"]).all()                              # 0: every epoch validated
     assert np.isnan(half["val_loss"][:2]).all()
     np.testing.assert_array_equal(half["val_loss"][2:], full["val_loss"][2:])
     kept = json.loads((later / "reports" / "metrics.json").read_text())["best_epoch"]

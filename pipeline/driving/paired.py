@@ -28,7 +28,6 @@ LoopKey = tuple[str, str, int, str]  # set, family, loop number, arm
 class Episode:
     seed: int
     success: bool
-    failure: str  # the failure class, "" for a success
 
 
 @dataclass(frozen=True)
@@ -85,7 +84,7 @@ def read_episodes(folder: Path) -> dict[LoopKey, Episode]:
                               field="success")
         if key in episodes:
             raise SchemaError(path, f"line {line}: episode {key} listed twice", field="loop")
-        episodes[key] = Episode(seed, row["success"] == "true", row["class"])
+        episodes[key] = Episode(seed, row["success"] == "true")
     return episodes
 
 
