@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from sim.bullet import p
-from sim.obstacles import ObstacleSpec, Rgba, local_footprint, regular_polygon
+from sim.obstacles import ObstacleSpec, Rgba, compound_parts, local_footprint, regular_polygon
 
 CIRCLE_SIDES = 32  # collision polygon of round footprints, circumscribed: the laser never sees less
 CONE_SIDES = 24  # facets of a cone's visual mesh, smooth-shaded
@@ -25,17 +25,19 @@ GATE_LEG = (0.05, 0.1)  # m, a gate leg's width along the frame: 12% of its leng
 STACK = ((1.0, 0.45), (0.7, 0.33), (0.45, 0.22))  # stacked boxes: (share of the base's sides, of the height)
 
 
-def collision_mesh(client: int, polygons: list[np.ndarray], height: float) -> int:
-    """A static triangle mesh of the footprint polygons extruded from the floor to `height`.
+def collision_mesh(client: int, polygons: list[np.ndarray], height: float | list[float]) -> int:
+    """A static triangle mesh of the footprint polygons extruded from the floor to `height` (one for all,
+    or one per polygon).
 
     Triangle meshes cost the ray test ~0.02 ms per body against ~0.5 ms for a cylinder (GJK), and
     only the laser uses collision shapes: contacts are decided on the exact footprints.
     """
+    heights = height if isinstance(height, list) else [height] * len(polygons)
     verts: list[list[float]] = []
     idx: list[int] = []
-    for q in polygons:
+    for q, h in zip(polygons, heights, strict=True):
         n, base = len(q), len(verts)
-        verts += [[float(x), float(y), 0.0] for x, y in q] + [[float(x), float(y), height] for x, y in q]
+        verts += [[float(x), float(y), 0.0] for x, y in q] + [[float(x), float(y), h] for x, y in q]
         for k in range(n):
             a, b = base + k, base + (k + 1) % n
             idx += [a, b, b + n, a, b + n, a + n]
@@ -49,7 +51,9 @@ def create_body(client: int, spec: ObstacleSpec) -> int:
     h, kw = spec.height, {"physicsClientId": client}
     polygons, circles = local_footprint(spec)
     ring = regular_polygon(1.0 / math.cos(math.pi / CIRCLE_SIDES), CIRCLE_SIDES)
-    col = collision_mesh(client, polygons + [ring * r + (cx, cy) for cx, cy, r in circles], h)
+    parts = compound_parts(spec.size) if spec.shape == "compound" else []
+    col = collision_mesh(client, polygons + [ring * r + (cx, cy) for cx, cy, r in circles],
+                         [part.height for part in parts] if parts else h)
     if spec.shape in ("box", "wall", "brick_wall"):
         ext = [spec.size[0] / 2, spec.size[1] / 2, h / 2]
         vis = p.createVisualShape(p.GEOM_BOX, halfExtents=ext, rgbaColor=spec.rgba,
@@ -59,6 +63,9 @@ def create_body(client: int, spec: ObstacleSpec) -> int:
                                   visualFramePosition=(0.0, 0.0, h / 2), **kw)
     elif spec.shape in ("prism", "polygon"):
         vis = p.createVisualShape(p.GEOM_MESH, rgbaColor=spec.rgba, **_extrusion_mesh(polygons[0], h), **kw)
+    elif spec.shape == "compound":
+        vis = p.createVisualShape(p.GEOM_MESH, rgbaColor=spec.rgba, **_merged(
+            [_extrusion_mesh(part.base, part.height, part.top) for part in parts]), **kw)
     elif spec.shape == "cone":
         vis = p.createVisualShape(p.GEOM_MESH, rgbaColor=spec.rgba,
                                   **_frustum_mesh(spec.size[0], spec.size[1], h), **kw)
@@ -169,27 +176,46 @@ def _frustum_mesh(radius: float, top: float, height: float, sides: int = CONE_SI
     return {"vertices": verts, "indices": idx, "normals": normals, "uvs": uvs}
 
 
-def _extrusion_mesh(ring: np.ndarray, height: float) -> dict[str, Any]:
-    """A convex polygon (counter-clockwise) extruded from z = 0 to `height`: flat-shaded sides and top
-    with per-face normals and UVs."""
-    sides, radius = len(ring), float(np.hypot(*ring.T).max())
+def _extrusion_mesh(ring: np.ndarray, height: float, top: float = 1.0) -> dict[str, Any]:
+    """A convex polygon (counter-clockwise) extruded from z = 0 to `height`, its top ring scaled by `top`
+    about the centroid (1: straight sides; less: a sloping frustum): flat-shaded sides and top with
+    per-face normals and UVs."""
+    sides = len(ring)
+    centre = ring.mean(0) if top != 1.0 else np.zeros(2)
+    upper = centre + top * (ring - centre)
+    radius = float(np.hypot(*(upper - centre).T).max())
     verts: list[list[float]] = []
     normals: list[list[float]] = []
     uvs: list[list[float]] = []
     idx: list[int] = []
     for k in range(sides):
         (x0, y0), (x1, y1) = ring[k], ring[(k + 1) % sides]
+        (u0, v0), (u1, v1) = upper[k], upper[(k + 1) % sides]
         n = [(y1 - y0), -(x1 - x0), 0.0]
         norm = math.hypot(n[0], n[1])
+        inset = ((x0 - u0) * n[0] + (y0 - v0) * n[1]) / norm  # how far the top edge steps in
+        tilt = math.atan2(inset, height)  # the face's normal tilts up by this (0 for straight sides)
+        c, s = math.cos(tilt), math.sin(tilt)
         base = len(verts)
-        verts += [[x0, y0, 0.0], [x1, y1, 0.0], [x1, y1, height], [x0, y0, height]]
-        normals += [[n[0] / norm, n[1] / norm, 0.0]] * 4
+        verts += [[x0, y0, 0.0], [x1, y1, 0.0], [u1, v1, height], [u0, v0, height]]
+        normals += [[c * n[0] / norm, c * n[1] / norm, s]] * 4
         uvs += [[0, 0], [1, 0], [1, 1], [0, 1]]
-        idx += [base, base + 2, base + 1, base, base + 3, base + 2]
-    top = len(verts)
-    verts += [[x, y, height] for x, y in ring]
+        idx += [base, base + 1, base + 2, base, base + 2, base + 3]  # counter-clockwise from outside
+    first = len(verts)
+    verts += [[x, y, height] for x, y in upper]
     normals += [[0.0, 0.0, 1.0]] * sides
-    uvs += [[0.5 + x / (2 * radius), 0.5 + y / (2 * radius)] for x, y in ring]
+    uvs += [[0.5 + (x - centre[0]) / (2 * radius), 0.5 + (y - centre[1]) / (2 * radius)] for x, y in upper]
     for k in range(1, sides - 1):
-        idx += [top, top + k, top + k + 1]
+        idx += [first, first + k, first + k + 1]
     return {"vertices": verts, "indices": idx, "normals": normals, "uvs": uvs}
+
+
+def _merged(meshes: list[dict[str, Any]]) -> dict[str, Any]:
+    """Several meshes as one (their indices moved past the vertices before them): one visual shape, one
+    colour and texture."""
+    out: dict[str, Any] = {"vertices": [], "indices": [], "normals": [], "uvs": []}
+    for mesh in meshes:
+        out["indices"] += [i + len(out["vertices"]) for i in mesh["indices"]]
+        for key in ("vertices", "normals", "uvs"):
+            out[key] += mesh[key]
+    return out

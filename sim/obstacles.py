@@ -4,8 +4,9 @@ and the seeded random draw of one obstacle per world family.
 
 Footprints answer the free-space and collision queries without PyBullet, which keeps them exact and fast.
 Every shape is widest at the floor (cones and tiers narrow upwards, a dome's cap is as wide as its
-plinth, a gate's rail spans its frame, stacked boxes shrink): no part overhangs the footprint, so the
-footprint is what the laser sees at any height up to the shape's, and what the robot touches.
+plinth, a gate's rail spans its frame, stacked boxes shrink, a compound's parts taper or not): no part
+overhangs the footprint, so the footprint is what the laser sees at any height up to the shape's, and what
+the robot touches.
 """
 
 from __future__ import annotations
@@ -21,11 +22,11 @@ from sim.params import Span, WorldSpec
 
 Rgba = tuple[float, float, float, float]
 SHAPES = ("box", "cylinder", "wall", "brick_wall", "prism", "plus", "ell", "tiered",
-          "cone", "dome", "gate", "stack", "polygon", "cluster")
+          "cone", "dome", "gate", "stack", "polygon", "cluster", "compound")
 ROUND = ("cylinder", "tiered", "cone", "dome")  # circular footprints, size (radius, ...)
 RECTANGULAR = ("box", "wall", "brick_wall", "gate", "stack")  # size (length, width)
 TEXTURED = ("box", "cylinder", "wall", "prism", "cone", "dome", "gate", "stack",
-            "polygon")  # patterns on half of them
+            "polygon", "compound")  # patterns on half of them
 CONE_TOP = (0.0, 0.5)  # a cone's top radius, share of its base: a point up to a frustum
 POST_CONE_TOP = (0.5, 0.9)  # a tapering pole
 DOME_PLINTH = 0.2  # least share of a dome's height below its cap: the cap's radius is at most 0.8 height
@@ -33,6 +34,11 @@ POLYGON_CORNERS = (5, 9)  # a random polygon's corners before its hull, drawn in
 POLYGON_INSET = (0.55, 1.0)  # each corner's distance from the centre, share of the drawn radius
 CLUSTER_PARTS = (2, 4)  # cylinders in a cluster, drawn in [lo, hi)
 CLUSTER_PART = 0.6  # a part's radius, share of a radius drawn from the round sizes
+COMPOUND_PARTS = (2, 4)  # convex parts of a compound, drawn in [lo, hi)
+COMPOUND_PART = 0.7  # a part's radius, share of a radius drawn from the round sizes
+COMPOUND_STEP = (0.55, 1.0)  # a later part's height, share of the first's: a stepped silhouette
+COMPOUND_TAPER = (0.4, 1.0)  # a tapering part's top, share of its base (half the parts taper)
+LASER_CLEARANCE = 0.25  # m, least height of a compound's part: above both lasers (0.1, 0.19 m)
 
 
 @dataclass(frozen=True)
@@ -55,6 +61,8 @@ FAMILY_SHAPES: dict[str, ShapeSet] = {
     # of neither the validation family nor the test one, beside the known boxes and cylinders.
     "assorted": ShapeSet(("polygon", "cluster", "polygon", "cluster", "box", "cylinder"), ("cylinder", "box"),
                          ("polygon", "cluster")),
+    # More of it: compounds of convex parts (concave outlines, steps, sloping sides), a kind of its own.
+    "composite": ShapeSet(("compound", "compound", "box", "cylinder"), ("cylinder", "box"), ("compound",)),
 }
 
 
@@ -62,7 +70,8 @@ FAMILY_SHAPES: dict[str, ShapeSet] = {
 class ObstacleSpec:
     """One obstacle to place. `size`: box/wall/brick_wall/plus/ell/gate/stack (length, width);
     cylinder/tiered/dome (radius,); cone (radius, top radius); prism (radius, sides); polygon its corners
-    (x0, y0, x1, y1, ...) counter-clockwise; cluster its cylinders (x0, y0, r0, x1, y1, r1, ...).
+    (x0, y0, x1, y1, ...) counter-clockwise; cluster its cylinders (x0, y0, r0, x1, y1, r1, ...);
+    compound its convex parts, each (corners, top share, height, x0, y0, ...) (`compound_parts`).
     `texture` is a PNG path or None for plain `rgba`."""
 
     shape: str
@@ -157,6 +166,8 @@ def local_footprint(spec: ObstacleSpec) -> tuple[list[np.ndarray], list[tuple[fl
         return [np.asarray(spec.size, dtype=np.float64).reshape(-1, 2)], []
     if spec.shape == "cluster":
         return [], [(float(x), float(y), float(r)) for x, y, r in np.asarray(spec.size).reshape(-1, 3)]
+    if spec.shape == "compound":
+        return [part.base for part in compound_parts(spec.size)], []
     length, width = spec.size
     if spec.shape == "plus":
         return [rectangle(length, width), rectangle(width, length)], []
@@ -222,6 +233,48 @@ def random_cluster(rng: np.random.Generator, round_sizes: Span) -> tuple[float, 
     return tuple(float(v) for x, y, r in parts for v in (x - mx, y - my, r))
 
 
+@dataclass(frozen=True)
+class CompoundPart:
+    """One convex part of a compound: its base (counter-clockwise, in the compound's frame), its top as a
+    share of the base (scaled about the base's centroid; 1: straight sides) and its height (m)."""
+
+    base: np.ndarray
+    top: float
+    height: float
+
+
+def compound_parts(size: tuple[float, ...]) -> list[CompoundPart]:
+    """The parts a compound's `size` encodes: per part (corners n, top share, height, x0, y0, ... x(n-1),
+    y(n-1))."""
+    parts, values, at = [], np.asarray(size, dtype=np.float64), 0
+    while at < len(values):
+        n = int(values[at])
+        corners = values[at + 3:at + 3 + 2 * n].reshape(n, 2)
+        parts.append(CompoundPart(corners, float(values[at + 1]), float(values[at + 2])))
+        at += 3 + 2 * n
+    return parts
+
+
+def random_compound(rng: np.random.Generator, round_sizes: Span, height: float) -> tuple[float, ...]:
+    """Two or three convex parts (random polygons) in one piece: each later part centred inside an earlier
+    one, so the footprint is joined and mostly concave. The first part has the full `height`, later ones a
+    step lower; half the parts taper. Shape randomization along the axes a footprint extrusion lacks: a
+    concave outline, a stepped silhouette and sloping sides. Centred on the parts' mean centre."""
+    lo, hi = COMPOUND_PARTS
+    parts: list[tuple[np.ndarray, float, float]] = []
+    for k in range(int(rng.integers(lo, hi))):
+        corners = np.asarray(random_polygon(rng, COMPOUND_PART * uniform(rng, round_sizes))).reshape(-1, 2)
+        if parts:
+            earlier = parts[int(rng.integers(len(parts)))][0]
+            centre = earlier.mean(0)
+            corners = corners + centre + 0.8 * (earlier[int(rng.integers(len(earlier)))] - centre)
+        top = uniform(rng, COMPOUND_TAPER) if rng.random() < 0.5 else 1.0
+        step = 1.0 if k == 0 else uniform(rng, COMPOUND_STEP)
+        parts.append((corners, top, max(step * height, min(height, LASER_CLEARANCE))))
+    middle = np.mean([c.mean(0) for c, _, _ in parts], axis=0)
+    return tuple(float(v) for c, top, h in parts for v in (len(c), top, h, *(c - middle).ravel()))
+
+
 def _footprint_size(shape: str, rng: np.random.Generator, spec: WorldSpec) -> tuple[float, ...]:
     """The footprint of a standing or low obstacle of `shape`, from the world's size distributions."""
     sizes = spec.obstacles
@@ -276,7 +329,8 @@ def _draw_shape(family: str, rng: np.random.Generator,
                 slab = sizes.wall if shape == "wall" else sizes.brick_wall
                 return shape, uniform(rng, slab.height), (uniform(rng, slab.length), uniform(rng, slab.width))
             height = uniform(rng, sizes.height)  # >= 0.6 m: in view at safe_d (camera sees 0.25-0.91 m up)
-        size = _footprint_size(shape, rng, spec)
+        size = (random_compound(rng, sizes.round, height) if shape == "compound"
+                else _footprint_size(shape, rng, spec))
     if shape == "dome":  # the cap sits on a plinth: no wider than it, and not below the floor
         size = (min(size[0], (1.0 - DOME_PLINTH) * height),)
     return shape, height, size

@@ -81,9 +81,9 @@ class Randomize:
 
 
 # Appended only: a family's index seeds its worlds and loops. `novel` is the validation family (new
-# obstacle kinds, never trained on), `unknown` the held-out test family, `assorted` a training family of
-# random shapes (acquire.mixed).
-FAMILIES = ("sparse", "dense", "unknown", "novel", "assorted")
+# obstacle kinds, never trained on), `unknown` the held-out test family, `assorted` and `composite` training
+# families of random shapes (acquire.mixed).
+FAMILIES = ("sparse", "dense", "unknown", "novel", "assorted", "composite")
 
 Span = tuple[float, float]  # metres, an inclusive range [lo, hi] drawn uniformly
 
@@ -191,8 +191,9 @@ class WorldSpec:
 # Bump when a change to sim.rollout.acquisition or sim.rollout.recorder alters what `record` makes of the
 # same parameters: bags are reused by a hash of the parameters and this. 3: empty runs counted over the run,
 # not per world. 4: every obstacle drawn as a post, a low one or a standing one (sim.obstacles); the
-# searches of states 0 and 6 turn either way (sim.rollout.acquisition).
-ACQUISITION_BEHAVIOUR = 4
+# searches of states 0 and 6 turn either way (sim.rollout.acquisition). 5: the sides of prisms and polygons
+# face outward (sim.bodies; they were drawn inside out, the camera seeing their far faces).
+ACQUISITION_BEHAVIOUR = 5
 
 
 @dataclass(frozen=True)

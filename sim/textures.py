@@ -1,8 +1,8 @@
 """Procedural textures (numpy + cv2) written once to a PNG cache, so PyBullet can load them by file.
 
 Each family draws from its own `Palette` (hue bands and patterns): `sparse` and `dense` share one,
-`assorted` takes their hues with patterns of its own, `unknown` and `novel` share none with them or with
-each other.
+`assorted` and `composite` take their hues with patterns of their own, `unknown` and `novel` share none
+with them or with each other.
 """
 
 from __future__ import annotations
@@ -203,7 +203,7 @@ ASSORTED = Palette(KNOWN_HUES, 0.15, (vstripes, plaid, speckle), (tiles, planks,
 UNKNOWN = Palette(UNKNOWN_HUES, 0.0, (dots, diagonal, blobs), (terrazzo, blobs), {}, (0.6, 0.2, 0.6))
 NOVEL = Palette(NOVEL_HUES, 0.0, (rings, chevron, mosaic), (weave, mosaic), {}, (0.75, 0.7, 0.15))
 PALETTES: dict[str, Palette] = {"sparse": KNOWN, "dense": KNOWN, "unknown": UNKNOWN, "novel": NOVEL,
-                                 "assorted": ASSORTED}
+                                 "assorted": ASSORTED, "composite": ASSORTED}
 
 
 def write_png(img: np.ndarray) -> Path:

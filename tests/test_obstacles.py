@@ -1,5 +1,6 @@
 """The obstacle draw: posts, low and standing obstacles by the world's fractions and sizes, in each family's
-shapes; thin posts in the placement raster; the laser sees the novel shapes where their footprints are;
+shapes (a compound's parts joined, each above the lasers); thin posts in the placement raster; the laser sees
+the novel shapes where their footprints are;
 the smallest default post is resolved by the default camera where the controller must react."""
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from dataclasses import replace
 from functools import cache
 from typing import Any
 
+import cv2
 import numpy as np
 import pytest
 
@@ -18,11 +20,15 @@ from pipeline.runtime.config import compose, container
 from sim.bullet import connect, p
 from sim.obstacles import (
     CLUSTER_PART,
+    COMPOUND_TAPER,
     FAMILY_SHAPES,
+    LASER_CLEARANCE,
     Footprints,
     ObstacleSpec,
+    compound_parts,
     placed_footprint,
     random_cluster,
+    random_compound,
     random_obstacle,
     random_polygon,
 )
@@ -57,7 +63,7 @@ def kind(o: ObstacleSpec, spec: WorldSpec) -> str:
     sizes = spec.obstacles
     if o.height <= sizes.low.height[1]:
         return "low"
-    slab_or_wide = o.shape in ("wall", "brick_wall", "polygon", "cluster")  # never drawn as posts
+    slab_or_wide = o.shape in ("wall", "brick_wall", "polygon", "cluster", "compound")  # never drawn as posts
     thin = not slab_or_wide and half_width(o) <= sizes.post.radius[1]
     return "post" if thin else "standing"
 
@@ -96,10 +102,16 @@ def test_draw_follows_the_fractions_and_the_size_ranges(family: str, post: float
             assert sizes.bar.width[0] <= o.size[1] <= sizes.bar.width[1], o
         elif o.shape == "polygon":  # convex, counter-clockwise, within the round sizes' reach
             corners = np.reshape(o.size, (-1, 2))
-            edges = np.roll(corners, -1, axis=0) - corners
-            turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
-            assert len(corners) >= 3 and (turns > 0).all(), o  # every corner turns left
+            assert convex_ccw(corners), o
             assert np.hypot(*corners.T).max() <= sizes.round[1], o
+        elif o.shape == "compound":
+            parts = compound_parts(o.size)
+            assert 2 <= len(parts) <= 3 and all(convex_ccw(part.base) for part in parts), o
+            assert parts[0].height == o.height and all(
+                min(o.height, LASER_CLEARANCE) <= part.height <= o.height for part in parts), o
+            lo, hi = COMPOUND_TAPER
+            assert all(part.top == 1.0 or lo <= part.top <= hi for part in parts), o
+            assert pieces([part.base for part in parts]) == 1, o
         elif o.shape == "cluster":  # 2 or 3 cylinders, each touching another
             x, y, r = np.reshape(o.size, (-1, 3)).T
             lo, hi = CLUSTER_PART * np.asarray(sizes.round)
@@ -111,6 +123,40 @@ def test_draw_follows_the_fractions_and_the_size_ranges(family: str, post: float
             assert o.size[0] <= min(sizes.round[1], 0.8 * o.height) + 1e-12, o
         if o.shape == "cone":
             assert 0.0 <= o.size[1] <= o.size[0], o  # narrowing upwards: no overhang
+
+
+def convex_ccw(corners: np.ndarray) -> bool:
+    """At least three corners, each turning left."""
+    edges = np.roll(corners, -1, axis=0) - corners
+    turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    return len(corners) >= 3 and bool((turns > 0).all())
+
+
+def raster(polygons: list[np.ndarray], cell: float = 0.005) -> np.ndarray:
+    """The convex polygons' union as a mask of `cell` m squares."""
+    corners = np.concatenate(polygons)
+    lo = corners.min(0) - 2 * cell
+    shape = np.ceil((corners.max(0) + 2 * cell - lo) / cell).astype(int)
+    mask = np.zeros((shape[1], shape[0]), np.uint8)
+    for q in polygons:
+        cv2.fillConvexPoly(mask, np.round((q - lo) / cell).astype(np.int32), 1)
+    return mask
+
+
+def pieces(polygons: list[np.ndarray]) -> int:
+    """How many separate pieces the polygons' union makes."""
+    return cv2.connectedComponents(raster(polygons))[0] - 1  # less the background
+
+
+def test_compound_footprints_are_joined_and_mostly_concave() -> None:
+    rng = np.random.default_rng(2)
+    outlines = [[part.base for part in compound_parts(random_compound(rng, (0.15, 0.5), 1.0))]
+                for _ in range(300)]
+    assert all(pieces(parts) == 1 for parts in outlines)
+    # concave where the union covers clearly less than its convex hull (a convex outline is its own hull)
+    hulls = [cv2.convexHull(np.concatenate(parts).astype(np.float32))[:, 0, :] for parts in outlines]
+    share = [raster(parts).sum() / raster([hull]).sum() for parts, hull in zip(outlines, hulls, strict=True)]
+    assert np.mean(np.less(share, 0.97)) > 0.5
 
 
 def test_sizes_out_of_order_or_fractions_over_one_are_refused_naming_the_key() -> None:
@@ -170,7 +216,9 @@ NOVEL = [ObstacleSpec("cone", 0.0, 0.0, (0.4, 0.1), 1.1, yaw=0.4),
          ObstacleSpec("stack", 0.0, 0.0, (0.9, 0.5), 1.0, yaw=-0.5),
          ObstacleSpec("stack", 0.0, 0.0, (0.6, 0.4), 0.3),  # a low one
          ObstacleSpec("polygon", 0.0, 0.0, random_polygon(np.random.default_rng(0), 0.4), 0.8, yaw=0.3),
-         ObstacleSpec("cluster", 0.0, 0.0, random_cluster(np.random.default_rng(1), (0.15, 0.5)), 0.3)]
+         ObstacleSpec("cluster", 0.0, 0.0, random_cluster(np.random.default_rng(1), (0.15, 0.5)), 0.3),
+         ObstacleSpec("compound", 0.0, 0.0, random_compound(np.random.default_rng(3), (0.15, 0.5), 1.0), 1.0,
+                      yaw=0.9)]
 
 
 @pytest.mark.parametrize("obstacle", NOVEL, ids=lambda o: f"{o.shape}-{o.height}")
@@ -180,7 +228,9 @@ def test_the_laser_sees_compound_shapes_where_their_footprint_is(client: int, ob
     built = build_world(client, spec, extra_obstacles=(obstacle,))
     alone = Footprints()
     alone.add(*placed_footprint(obstacle))
-    heights = [0.1, 0.19, 0.9 * obstacle.height]  # both robots' lasers, and near the top
+    lowest = min(part.height for part in compound_parts(obstacle.size)) if obstacle.shape == "compound" \
+        else obstacle.height
+    heights = [0.1, 0.19, 0.9 * lowest]  # both robots' lasers, and near the (lowest part's) top
     for angle in np.linspace(0, 2 * math.pi, 12, endpoint=False):
         origin = np.array([obstacle.x, obstacle.y]) + 2.0 * np.array([math.cos(angle), math.sin(angle)])
         aim = np.array([obstacle.x, obstacle.y]) - origin
@@ -194,10 +244,13 @@ def test_the_laser_sees_compound_shapes_where_their_footprint_is(client: int, ob
             assert 3.0 * fraction == pytest.approx(expected, abs=0.005), (angle, z)
 
 
-def covered(robot: RobotParams, radius: float, distance: float) -> np.ndarray:
-    """Pixels where a red post of `radius` stands `distance` m straight ahead of the camera (plain world)."""
+def covered(robot: RobotParams, radius: float, distance: float,
+            obstacle: ObstacleSpec | None = None) -> np.ndarray:
+    """Pixels where a red post of `radius` (or `obstacle`, red) stands `distance` m straight ahead of the
+    camera (plain world)."""
     spec = replace(world(), obstacle_count=(0, 0), shadows=False)
-    post = ObstacleSpec("cylinder", distance, 0.0, (radius,), 1.4, rgba=(1.0, 0.0, 0.0, 1.0))
+    post = ObstacleSpec("cylinder", distance, 0.0, (radius,), 1.4) if obstacle is None else obstacle
+    post = replace(post, x=distance, y=0.0, rgba=(1.0, 0.0, 0.0, 1.0))
     images = []
     for extra in ((), (post,)):
         with Simulator(spec, robot, 0, start=Pose2D(0.0, 0.0, 0.0), extra_obstacles=extra) as sim:
@@ -214,3 +267,28 @@ def test_the_smallest_default_post_covers_a_full_column_where_the_controller_mus
     assert full.sum() >= 1  # at least one image column is post from its top to its foot
     centre = ROBOT.camera.width / 2
     assert np.all(np.abs(np.flatnonzero(mask.any(axis=0)) + 0.5 - centre) < 3)  # straight ahead, nowhere else
+
+
+def test_a_compound_is_drawn_stepped_and_tapering_as_its_parts_say() -> None:
+    square = (-0.25, -0.25, 0.25, -0.25, 0.25, 0.25, -0.25, 0.25)
+
+    def one_part(top: float, height: float, distance: float) -> np.ndarray:
+        part = ObstacleSpec("compound", 0.0, 0.0, (4.0, top, height, *square), 1.0)
+        return covered(ROBOT, 0.0, distance, part)
+
+    straight, tapered = one_part(1.0, 1.0, 2.0), one_part(0.4, 1.0, 2.0)
+    rows = np.flatnonzero(straight.any(axis=1))
+    high, low = rows[0], rows[-1]  # the view's top edge, about half a metre up; the floor
+    assert tapered[high].sum() < 0.8 * straight[high].sum()  # narrower up the part
+    assert tapered[low].sum() >= 0.85 * straight[low].sum()  # about the same base (the rows sample above it)
+    tall, short = one_part(1.0, 1.0, 1.2), one_part(1.0, 0.3, 1.2)
+    assert np.flatnonzero(short.any(axis=1))[0] > np.flatnonzero(tall.any(axis=1))[0] + 3  # its top lower
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3])
+def test_a_square_polygon_is_drawn_as_the_box_of_its_footprint(yaw: float) -> None:
+    square = (-0.25, -0.25, 0.25, -0.25, 0.25, 0.25, -0.25, 0.25)
+    box = covered(ROBOT, 0.0, 2.0, ObstacleSpec("box", 0.0, 0.0, (0.5, 0.5), 1.0, yaw=yaw))
+    polygon = covered(ROBOT, 0.0, 2.0, ObstacleSpec("polygon", 0.0, 0.0, square, 1.0, yaw=yaw))
+    # the same pixels: its near faces drawn, down to the floor (drawn inside out, its far faces showed)
+    assert (box & polygon).sum() >= 0.97 * (box | polygon).sum()

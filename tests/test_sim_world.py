@@ -69,6 +69,8 @@ def test_family_shape_sets() -> None:
     assert shapes["novel"].isdisjoint(shapes["sparse"] | shapes["dense"] | shapes["unknown"])
     assert {"polygon", "cluster"} <= shapes["assorted"] <= {"polygon", "cluster", "box", "cylinder"}
     assert shapes["assorted"].isdisjoint(shapes["unknown"] | shapes["novel"])  # neither held-out kind
+    assert "compound" in shapes["composite"] <= {"compound", "box", "cylinder"}
+    assert shapes["composite"].isdisjoint(shapes["unknown"] | shapes["novel"])
 
 
 def hue_band(rgba: tuple[float, ...]) -> str:
@@ -84,7 +86,7 @@ def hue_band(rgba: tuple[float, ...]) -> str:
 
 
 def test_unknown_and_novel_palettes_are_disjoint(client: int) -> None:
-    worlds = [build_world(client, spec(family)) for family in ("sparse", "dense", "assorted")]
+    worlds = [build_world(client, spec(family)) for family in ("sparse", "dense", "assorted", "composite")]
     known = [hue_band(o.spec.rgba) for world in worlds for o in world.obstacles]
     unknown = [hue_band(o.spec.rgba) for o in build_world(client, spec("unknown")).obstacles]
     novel = [hue_band(o.spec.rgba) for o in build_world(client, spec("novel")).obstacles]
