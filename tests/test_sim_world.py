@@ -69,7 +69,7 @@ def test_family_shape_sets() -> None:
     assert shapes["novel"].isdisjoint(shapes["sparse"] | shapes["dense"] | shapes["unknown"])
     assert {"polygon", "cluster"} <= shapes["assorted"] <= {"polygon", "cluster", "box", "cylinder"}
     assert shapes["assorted"].isdisjoint(shapes["unknown"] | shapes["novel"])  # neither held-out kind
-    assert "compound" in shapes["composite"] <= {"compound", "box", "cylinder"}
+    assert "compound" in shapes["composite"] and shapes["composite"] <= {"compound", "box", "cylinder"}
     assert shapes["composite"].isdisjoint(shapes["unknown"] | shapes["novel"])
 
 
