@@ -155,6 +155,8 @@ acquire:
         - 3.0
         clearance: 0.35
         camera_margin: 0.1
+        berth: 0.0
+        camera_berth: 0.2
         horizon: 1.5
         skip_blocked_row: true
       name: v3
@@ -162,6 +164,7 @@ acquire:
       recovery_steps: 100
       progress: 0.3
       slow_speed: 0.3
+      berth_detour_deg: 30.0
       speed: 0.35
       gain: 2.0
       heading_gate_deg: 25.0
@@ -296,6 +299,8 @@ controller:
     - 3.0
     clearance: 0.55
     camera_margin: 0.1
+    berth: 0.0
+    camera_berth: 0.2
     horizon: 1.5
     skip_blocked_row: false
   name: v3
@@ -303,6 +308,7 @@ controller:
   recovery_steps: 100
   progress: 0.3
   slow_speed: 0.3
+  berth_detour_deg: 30.0
   speed: 0.35
   gain: 2.0
   heading_gate_deg: 25.0

@@ -22,8 +22,8 @@ from testing.scans import scan_of
 P, R = 16, 5
 LAYOUT = LabelGrid.from_settings(3.0, P, "linear", math.radians(58), R, 1.0)
 PARAMS = MapParams(threshold=0.35, free_level=0.2, rows=(0, 10), cell=0.1, extent=24.0,
-                   hit=1.0, miss=0.4, occupied=0.5, bounds=(-2.0, 3.0), clearance=0.45, horizon=1.5,
-                   skip_blocked_row=True)
+                   hit=1.0, miss=0.4, occupied=0.5, bounds=(-2.0, 3.0), clearance=0.45, berth=0.0,
+                   horizon=1.5, skip_blocked_row=True)
 MOTION = Motion(speed=0.4, gain=1.5, heading_gate=math.radians(25), max_linear=0.5, max_angular=1.0,
                 goal_tolerance=0.3)
 ORIGIN = Pose2D(0.0, 0.0, 0.0)
@@ -127,9 +127,9 @@ def test_free_direction_is_none_when_hemmed_in() -> None:
     assert occupancy.free_direction(ORIGIN, 0.0, 1.5, 0.0, math.radians(10)) is None
 
 
-def version_three(**changes: float) -> VersionThree:
+def version_three(berth_detour_deg: float = 0.0, **changes: float) -> VersionThree:
     return VersionThree(MOTION, fresh(**changes), slow_speed=0.2, turn_step_deg=10.0, recovery_steps=100,
-                        progress=0.3)
+                        progress=0.3, berth_detour_deg=berth_detour_deg)
 
 
 def test_version_three_goes_straight_on_an_empty_map() -> None:
@@ -154,6 +154,36 @@ def test_version_three_holds_the_side_of_the_detour_under_way(side: float, expec
     controller.side = side
     controller.act(EMPTY, ORIGIN, (5.0, 0.0))
     assert controller.side == expected_sign
+
+
+def seen_beside_the_path(occupancy: OccupancyMap, *lateral: float) -> None:
+    """Obstacles 1 m ahead of the origin, `lateral` m to its left: each seen straight ahead from beside it."""
+    for y in lateral:
+        occupancy.add(rising(2, 0), Pose2D(0.0, y, 0.0))
+
+
+def test_version_three_passes_wide_of_an_obstacle_where_the_detour_allows() -> None:
+    """An obstacle 0.65 m left of the goal line: straight on keeps the least clearance (0.45 m); with a
+    0.3 m berth and 30 degrees to spend the robot turns right, to a path that keeps 0.75 m."""
+    least, wide = version_three(), version_three(berth=0.3, berth_detour_deg=30.0)
+    for controller in (least, wide):
+        seen_beside_the_path(controller.memory, 0.62)
+    assert least.direction(ORIGIN, 0.0, 1.5) == pytest.approx(0.0)
+    turned = wide.direction(ORIGIN, 0.0, 1.5)
+    assert turned is not None and math.radians(-30) <= turned < 0
+    memory = wide.memory
+    assert not memory.blocked(ORIGIN, np.array([turned]), 1.5, 0.75)[0]
+    assert memory.blocked(ORIGIN, np.zeros(1), 1.5, 0.75)[0]
+
+
+def test_version_three_still_takes_a_gap_that_only_the_least_clearance_passes() -> None:
+    """Obstacles 0.65 m either side of the goal line: the wider berth is found only some 80 degrees off,
+    beyond the 30 to spend, so the robot keeps to the gap."""
+    controller = version_three(berth=0.3, berth_detour_deg=30.0)
+    seen_beside_the_path(controller.memory, 0.62, -0.62)
+    wide = controller.memory.free_direction(ORIGIN, 0.0, 1.5, 0.0, controller.turn_step, 0.75)
+    assert wide is not None and abs(wide) > math.radians(60)
+    assert controller.direction(ORIGIN, 0.0, 1.5) == pytest.approx(0.0)
 
 
 def test_version_three_turns_in_place_when_hemmed_in() -> None:
@@ -183,7 +213,8 @@ def test_the_config_builds_the_map_and_version_three() -> None:
 def test_camera_grids_keep_a_wider_berth_than_the_laser_grid() -> None:
     """One obstacle 1 m ahead: the camera's map (clearance widened by `camera_margin`) must turn further
     away from it than the laser's before a path is free; the config it came from is left as it was."""
-    params = dict(compose(["controller=v3", "controller.memory.camera_margin=0.2"]).controller)
+    params = dict(compose(["controller=v3", "controller.memory.camera_margin=0.2",
+                           "controller.memory.camera_berth=0.15"]).controller)
     before = copy.deepcopy(params)
     laser_clearance = float(params["memory"]["clearance"])
     turns = {}
@@ -195,9 +226,11 @@ def test_camera_grids_keep_a_wider_berth_than_the_laser_grid() -> None:
         turns[sensor] = controller.memory.free_direction(ORIGIN, 0.0, 1.5, 1.0, math.radians(5))
         widened = laser_clearance + (0.2 if sensor == "camera" else 0.0)
         assert controller.memory.params.clearance == pytest.approx(widened)
+        assert controller.memory.params.berth == pytest.approx(0.15 if sensor == "camera" else 0.0)
     assert turns["camera"] > turns["laser"] > 0
     assert params == before
-    no_margin = dict(compose(["controller=v3", "controller.memory.camera_margin=0"]).controller)
+    no_margin = dict(compose(["controller=v3", "controller.memory.camera_margin=0",
+                              "controller.memory.camera_berth=0"]).controller)
     assert for_camera(no_margin) == no_margin
 
 

@@ -38,6 +38,7 @@ patrol:                   # waypoint loops (the `loop` group, other seeds than d
                           # camera's (controller.memory.threshold) re-records nothing
       clearance: 0.35     # m, drive's 0.55 less: loops pass obstacles closer, for near views at the side
       camera_margin: 0.1  # pinned: unused on laser grids; changing the camera's re-records nothing
+      camera_berth: 0.2   # pinned, as camera_margin
       skip_blocked_row: true  # the laser driver closes more loops with it (controller.memory says why)
   disturbance:            # DART: random yaw-rate offsets push the driver off its path; it recovers
     rate: 0.0             # rad/s, the largest offset (0: the driver alone)

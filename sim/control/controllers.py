@@ -11,7 +11,7 @@ from sim.control.bug import VisBug
 from sim.control.intermediary import VersionOne, VersionTwo
 from sim.control.mapped import VersionThree
 from sim.control.motion import Blind, Controller, Motion
-from sim.control.occupancy import CAMERA_MARGIN, MapParams, OccupancyMap
+from sim.control.occupancy import CAMERA_BERTH, CAMERA_MARGIN, MapParams, OccupancyMap
 from sim.grid import LabelGrid
 
 BLIND = "blind"  # the lower bound: no sensor, so no config of its own
@@ -26,14 +26,16 @@ def make_memory(params: Mapping[str, Any] | None, layout: LabelGrid) -> Occupanc
 
 def for_camera(params: Mapping[str, Any]) -> dict[str, Any]:
     """A controller config for camera grids: its map's `clearance` widened by the memory block's
-    `camera_margin`. The clearance is the robot's radius plus the error in where the grids place an
-    obstacle: a few cm for the laser's, while the camera's tips are a distance step (0.2 m) apart and its
-    grids miss some views of what they saw before, so it keeps a wider berth."""
+    `camera_margin`, and its `berth` by `camera_berth`. The clearance is the robot's radius plus the
+    error in where the grids place an obstacle: a few cm for the laser's, while the camera's tips are a
+    distance step (0.2 m) apart and its grids miss some views of what they saw before, so it keeps a
+    wider berth, and a wider one still where the detour allows."""
     memory = params.get("memory")
-    if not memory or not memory.get(CAMERA_MARGIN):
+    if not memory or not (memory.get(CAMERA_MARGIN) or memory.get(CAMERA_BERTH)):
         return dict(params)
-    clearance = float(memory["clearance"]) + float(memory[CAMERA_MARGIN])
-    return {**params, "memory": {**memory, "clearance": clearance}}
+    clearance = float(memory["clearance"]) + float(memory.get(CAMERA_MARGIN, 0.0))
+    berth = float(memory["berth"]) + float(memory.get(CAMERA_BERTH, 0.0))
+    return {**params, "memory": {**memory, "clearance": clearance, "berth": berth}}
 
 
 def _version_one(motion: Motion, params: Mapping[str, Any], half_fov: float, layout: LabelGrid) -> Controller:
@@ -57,7 +59,8 @@ def _version_three(motion: Motion, params: Mapping[str, Any], half_fov: float, l
     if memory is None:
         raise ValueError("controller v3 steers on its map: controller.memory.enabled must be true")
     return VersionThree(motion, memory, float(params["slow_speed"]), float(params["turn_step_deg"]),
-                        int(params["recovery_steps"]), float(params["progress"]))
+                        int(params["recovery_steps"]), float(params["progress"]),
+                        float(params["berth_detour_deg"]))
 
 
 def _visbug(motion: Motion, params: Mapping[str, Any], half_fov: float, layout: LabelGrid) -> Controller:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from sim.control.motion import Controller, Motion, Point, bearing, euclidean_distance, polar_goal
-from sim.control.occupancy import OccupancyMap
+from sim.control.occupancy import OccupancyMap, search_order
 from sim.geometry import wrap_angle
 from sim.types import Command, Pose2D
 
@@ -20,16 +20,22 @@ class VersionThree(Controller):
     grid goes into the map, and the robot heads for the free direction nearest to the goal, searched
     first on the side of the detour under way so that it does not dither in front of an obstacle.
     It moves only once roughly facing that direction (MoveTowardsGoal), so it drives where it looks.
+
+    The map's clearance is the least berth a path may keep. With the map's `berth` the robot keeps that
+    much more where it costs at most `berth_detour_deg` of extra turn from the goal, as a costmap's
+    inflation makes a planner pass wide where it can and close only where it must: the nearest free
+    direction grazes the mapped obstacle, and the camera maps an obstacle's side a cell step or two off.
     """
 
     def __init__(self, motion: Motion, memory: OccupancyMap, slow_speed: float, turn_step_deg: float,
-                 recovery_steps: int, progress: float) -> None:
+                 recovery_steps: int, progress: float, berth_detour_deg: float = 0.0) -> None:
         super().__init__(motion)
         self.memory = memory
         self.slow_speed = slow_speed
         self.turn_step = math.radians(turn_step_deg)
         self.recovery_steps = recovery_steps  # steps without `progress` m towards the goal: clear the map
         self.progress = progress
+        self.berth_detour = math.radians(berth_detour_deg)  # the most extra turn the map's berth is worth
         self.reset()
 
     def reset(self) -> None:
@@ -58,10 +64,28 @@ class VersionThree(Controller):
         to_goal = bearing(pose, goal)
         horizon = self.memory.params.horizon
         length = min(euclidean_distance((pose.x, pose.y), goal), horizon)
-        angle = self.memory.free_direction(pose, to_goal, length, self.side, self.turn_step)
+        angle = self.direction(pose, to_goal, length)
         if angle is None:  # hemmed in on the map: turn on and look
             return Command(0.0, (self.side or 1.0) * self.motion.max_angular)
         offset = wrap_angle(angle - to_goal)
         self.side = 0.0 if math.isclose(offset, 0.0, abs_tol=1e-9) else math.copysign(1.0, offset)
         ahead = self.memory.blocked(pose, np.array([0.0]), horizon)[0]
         return self.motion.towards(pose, polar_goal(pose, angle, length), self.slow_speed if ahead else None)
+
+    def direction(self, pose: Pose2D, to_goal: float, length: float) -> float | None:
+        """The free direction nearest to the goal, or the first that also keeps the map's `berth` more
+        clearance when that turns at most `berth_detour` further; None when none is free."""
+        angles = search_order(to_goal, self.side, self.turn_step)
+        free = ~self.memory.blocked(pose, angles, length)
+        if not free.any():
+            return None
+        least = float(angles[free.argmax()])
+        params = self.memory.params
+        if params.berth <= 0.0:
+            return least
+        roomy = ~self.memory.blocked(pose, angles, length, params.clearance + params.berth)
+        if not roomy.any():  # roomy paths are free ones: a wider corridor holds the narrower
+            return least
+        wide = float(angles[roomy.argmax()])
+        extra = abs(wrap_angle(wide - to_goal)) - abs(wrap_angle(least - to_goal))
+        return wide if extra <= self.berth_detour else least

@@ -26,6 +26,7 @@ from sim.typed import build_dataclass
 from sim.types import Pose2D
 
 CAMERA_MARGIN = "camera_margin"  # the memory block's key of the clearance added for camera grids
+CAMERA_BERTH = "camera_berth"  # ... and of the berth added for them
 
 
 @dataclass(frozen=True)
@@ -43,14 +44,15 @@ class MapParams:
     occupied: float
     bounds: tuple[float, float]
     clearance: float           # m either side of a path: the robot's radius plus the tips' error
+    berth: float               # m more that a path keeps where the controller's detour allows (v3)
     horizon: float             # m of path checked ahead
     skip_blocked_row: bool     # every range rising at once after an earlier row rose places nothing
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any]) -> MapParams:
         """From a controller's `memory` block; its `enabled` switch belongs to the controller, and its
-        `camera_margin` to whoever feeds the map camera grids (`for_camera`)."""
-        return build_dataclass(cls, cfg, frozenset({"enabled", CAMERA_MARGIN}))
+        `camera_margin` and `camera_berth` to whoever feeds the map camera grids (`for_camera`)."""
+        return build_dataclass(cls, cfg, frozenset({"enabled", CAMERA_MARGIN, CAMERA_BERTH}))
 
 
 class OccupancyMap:
@@ -133,9 +135,11 @@ class OccupancyMap:
             self._occupied = np.stack([(i - half + 0.5), (j - half + 0.5)], axis=1) * self.params.cell
         return self._occupied
 
-    def blocked(self, pose: Pose2D, angles: np.ndarray, length: float) -> np.ndarray:
+    def blocked(self, pose: Pose2D, angles: np.ndarray, length: float, clearance: float | None = None
+                ) -> np.ndarray:
         """Per direction (rad from the heading, left positive): whether an occupied cell lies within
-        `clearance` of the straight path `length` m long from the robot along it."""
+        `clearance` (the params' when None) of the straight path `length` m long from the robot along it."""
+        clearance = self.params.clearance if clearance is None else clearance
         points = self.occupied()
         if not len(points):
             return np.zeros(len(angles), bool)
@@ -143,19 +147,24 @@ class OccupancyMap:
         heading = pose.yaw + np.asarray(angles)[:, None]
         c, s = np.cos(heading), np.sin(heading)
         along, across = dx * c + dy * s, dy * c - dx * s
-        inside = (along > 0) & (along < length) & (np.abs(across) < self.params.clearance)
+        inside = (along > 0) & (along < length) & (np.abs(across) < clearance)
         return np.asarray(inside.any(axis=1))  # an array: `angles` is 1-D (the stubs allow a scalar)
 
     def free_direction(self, pose: Pose2D, target_bearing: float, length: float, side: float,
-                       step: float) -> float | None:
+                       step: float, clearance: float | None = None) -> float | None:
         """The direction (rad from the heading) nearest to `target_bearing` whose path of `length` m is
-        free, searched in `step`s first on `side` (+1 left, -1 right, 0 both alternately) up to half a
-        turn, then on the other side; None when none is free."""
-        turns = np.arange(1, int(math.pi / step) + 1) * step
-        if side == 0.0:
-            offsets = np.concatenate([[0.0], np.stack([turns, -turns], axis=1).ravel()])
-        else:
-            offsets = np.concatenate([[0.0], side * turns, -side * turns])
-        angles = target_bearing + offsets
-        free = ~self.blocked(pose, angles, length)
+        free at `clearance` (the params' when None), in the order of `search_order`; None when none is."""
+        angles = search_order(target_bearing, side, step)
+        free = ~self.blocked(pose, angles, length, clearance)
         return float(angles[free.argmax()]) if free.any() else None
+
+
+def search_order(target_bearing: float, side: float, step: float) -> np.ndarray:
+    """Directions (rad) from `target_bearing` outwards in `step`s, first on `side` (+1 left, -1 right, 0
+    both alternately) up to half a turn, then on the other side."""
+    turns = np.arange(1, int(math.pi / step) + 1) * step
+    if side == 0.0:
+        offsets = np.concatenate([[0.0], np.stack([turns, -turns], axis=1).ravel()])
+    else:
+        offsets = np.concatenate([[0.0], side * turns, -side * turns])
+    return target_bearing + offsets

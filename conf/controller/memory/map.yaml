@@ -15,6 +15,10 @@ clearance: 0.55           # m either side of a path: robot radius 0.27 plus the 
 camera_margin: 0.1        # m of clearance added when camera grids fill the map (the drive's camera arm):
                           # its tips are less exact (chosen on validation loops: docs/experiments.md
                           # "Controller clearance")
+berth: 0.0                # m more clearance kept where the detour allows (v3: controller.berth_detour_deg);
+                          # none on the laser's exact map: it cost the oracle 11 of 120 validation loops
+camera_berth: 0.2         # m of berth added for camera grids: a distance step of the grid (docs/experiments.md
+                          # "A wider berth where it is free")
 horizon: 1.5              # m of path checked; a detour's intermediary goal lies this far
 skip_blocked_row: false   # true: a row where every range rises at once after an earlier row rose (the way
                           # blocked, as the oracle marks it) places nothing. It lifts the oracle (dense 98 ->
