@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from sim.control.motion import Controller, Motion, Point, bearing, euclidean_distance, polar_goal
-from sim.control.occupancy import OccupancyMap, search_order
+from sim.control.occupancy import OccupancyMap
 from sim.geometry import wrap_angle
 from sim.types import Command, Pose2D
 
@@ -75,17 +75,14 @@ class VersionThree(Controller):
     def direction(self, pose: Pose2D, to_goal: float, length: float) -> float | None:
         """The free direction nearest to the goal, or the first that also keeps the map's `berth` more
         clearance when that turns at most `berth_detour` further; None when none is free."""
-        angles = search_order(to_goal, self.side, self.turn_step)
-        free = ~self.memory.blocked(pose, angles, length)
-        if not free.any():
-            return None
-        least = float(angles[free.argmax()])
+        least = self.memory.free_direction(pose, to_goal, length, self.side, self.turn_step)
         params = self.memory.params
-        if params.berth <= 0.0:
+        if least is None or params.berth <= 0.0:
             return least
-        roomy = ~self.memory.blocked(pose, angles, length, params.clearance + params.berth)
-        if not roomy.any():  # roomy paths are free ones: a wider corridor holds the narrower
+        # A wider corridor holds the narrower, so a roomy direction is a free one.
+        wide = self.memory.free_direction(pose, to_goal, length, self.side, self.turn_step,
+                                          params.clearance + params.berth)
+        if wide is None:
             return least
-        wide = float(angles[roomy.argmax()])
         extra = abs(wrap_angle(wide - to_goal)) - abs(wrap_angle(least - to_goal))
         return wide if extra <= self.berth_detour else least
