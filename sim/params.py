@@ -192,8 +192,9 @@ class WorldSpec:
 # same parameters: bags are reused by a hash of the parameters and this. 3: empty runs counted over the run,
 # not per world. 4: every obstacle drawn as a post, a low one or a standing one (sim.obstacles); the
 # searches of states 0 and 6 turn either way (sim.rollout.acquisition). 5: the sides of prisms and polygons
-# face outward (sim.bodies; they were drawn inside out, the camera seeing their far faces).
-ACQUISITION_BEHAVIOUR = 5
+# face outward (sim.bodies; they were drawn inside out, the camera seeing their far faces). 6: the assorted
+# family's floors are irregular patches (sim.textures.ASSORTED).
+ACQUISITION_BEHAVIOUR = 6
 
 
 @dataclass(frozen=True)
