@@ -188,8 +188,9 @@ class WorldSpec:
         return build_dataclass(cls, cfg, where="world", seed=seed)
 
 
-# Bump when a change to sim.rollout.acquisition or sim.rollout.recorder alters what `record` makes of the
-# same parameters: bags are reused by a hash of the parameters and this. 3: empty runs counted over the run,
+# Bump when a change to sim.rollout.acquisition, sim.rollout.recorder or the worlds (sim.world, sim.bodies,
+# sim.textures) alters what `record` or a patrol makes of the same parameters: bags, patrols' too, are
+# reused by a hash of the parameters and this. 3: empty runs counted over the run,
 # not per world. 4: every obstacle drawn as a post, a low one or a standing one (sim.obstacles); the
 # searches of states 0 and 6 turn either way (sim.rollout.acquisition). 5: the sides of prisms and polygons
 # face outward (sim.bodies; they were drawn inside out, the camera seeing their far faces). 6: the assorted

@@ -9,7 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import pipeline.acquire as acquire_module
+import pipeline.acquisition.patrol as patrol_module
 from pipeline import drive
+from pipeline.acquire import plan
 from pipeline.acquisition.patrol import plan_patrols, record_patrol_job
 from pipeline.bags.reader import read_bag
 from pipeline.extraction.labelling import label_bag
@@ -18,6 +21,7 @@ from pipeline.labelling.labels import obstacle_table
 from pipeline.runtime.config import compose
 from pipeline.runtime.errors import ConfigError, SimulationError
 from sim.control.motion import Blind, Motion
+from sim.params import ACQUISITION_BEHAVIOUR
 from sim.rollout.patrol import Disturbance, Disturbed
 from sim.rollout.scenarios import PATROL_LOOPS, loop_seed
 from sim.types import Pose2D
@@ -103,3 +107,14 @@ def test_disturbance_holds_each_offset_within_the_turn_rate_and_repeats_from_its
     held = replay.act(None, pose, goal).angular  # a new offset, to be held for two more steps
     replay.reset()  # a new episode draws a new offset at once instead of finishing the old hold
     assert replay.act(None, pose, goal).angular != held
+
+
+def test_a_new_behaviour_renames_straight_runs_and_patrols(monkeypatch: pytest.MonkeyPatch) -> None:
+    # A change to how worlds are built (ACQUISITION_BEHAVIOUR) must not leave old patrols to be reused.
+    before = plan(compose())
+    monkeypatch.setattr(acquire_module, "ACQUISITION_BEHAVIOUR", ACQUISITION_BEHAVIOUR + 1)
+    monkeypatch.setattr(patrol_module, "ACQUISITION_BEHAVIOUR", ACQUISITION_BEHAVIOUR + 1)
+    after = plan(compose())
+    assert len(before) == len(after)
+    assert all(a.params_hash != b.params_hash for a, b in zip(before, after, strict=True))
+    assert {type(j).__name__ for j in after} == {"WorldJob", "PatrolJob"}

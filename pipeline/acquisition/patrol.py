@@ -22,7 +22,7 @@ from pipeline.labelling.oracle import GridGeometry
 from pipeline.runtime.config import container, params_hash
 from pipeline.runtime.errors import ConfigError, SimulationError
 from sim.grid import LabelGrid
-from sim.params import FAMILIES, RobotParams, WorldSpec
+from sim.params import ACQUISITION_BEHAVIOUR, FAMILIES, RobotParams, WorldSpec
 from sim.rollout.scenarios import PATROL_LOOPS, loop_seed
 from sim.types import Recording
 
@@ -84,8 +84,10 @@ def plan_patrols(cfg: DictConfig) -> list[PatrolJob]:
     jobs = []
     for family in patrol["families"]:
         family_world = {**world, "family": family}
+        # As the straight runs' hash: a change to how worlds are built re-records the patrols in them too.
         shaping = {"seed": int(cfg.seed), "world": family_world, "robot": robot, "grid": grid,
-                   "patrol": {k: v for k, v in patrol.items() if k not in ("loops", "families")}}
+                   "patrol": {k: v for k, v in patrol.items() if k not in ("loops", "families")},
+                   "behaviour": ACQUISITION_BEHAVIOUR}
         digest = params_hash(OmegaConf.create(shaping), list(shaping))[:8]
         jobs += [PatrolJob(family, index, loop_seed(int(cfg.seed), family, index, PATROL_LOOPS), family_world,
                            robot, patrol, grid, dict(robot["topics"]), dict(robot["frames"]), digest)
