@@ -193,9 +193,10 @@ class WorldSpec:
 # reused by a hash of the parameters and this. 3: empty runs counted over the run,
 # not per world. 4: every obstacle drawn as a post, a low one or a standing one (sim.obstacles); the
 # searches of states 0 and 6 turn either way (sim.rollout.acquisition). 5: the sides of prisms and polygons
-# face outward (sim.bodies; they were drawn inside out, the camera seeing their far faces). 6: the assorted
-# family's floors are irregular patches (sim.textures.ASSORTED).
-ACQUISITION_BEHAVIOUR = 6
+# face outward (sim.bodies; they were drawn inside out, the camera seeing their far faces). 6 is spent:
+# commit d109c33 gave the assorted family irregular floors and was reverted, and bags it recorded may be on
+# disk under 6, so the next change takes 7.
+ACQUISITION_BEHAVIOUR = 5
 
 
 @dataclass(frozen=True)

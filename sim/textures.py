@@ -177,37 +177,6 @@ def speckle(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
     return (field[..., None] * _u8(b) + (1.0 - field[..., None]) * _u8(a)).astype(np.uint8)
 
 
-def flagstones(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
-    """Irregular polygonal slabs (the Voronoi cells of random points), each one tone or the other."""
-    n = int(rng.integers(6, 17))
-    points = rng.uniform(0, SIZE, size=(n, 2))
-    i, j = np.indices((SIZE, SIZE))
-    nearest = np.argmin((i[..., None] - points[:, 0]) ** 2 + (j[..., None] - points[:, 1]) ** 2, axis=-1)
-    return _two_tone((rng.random(n) < 0.5)[nearest], a, b)
-
-
-def stains(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
-    """Patches of one tone on the other, of a few sizes: spills, worn paint, patches of sunlight."""
-    mask = np.zeros((SIZE, SIZE), np.uint8)
-    for _ in range(int(rng.integers(3, 9))):
-        centre = (int(rng.integers(SIZE)), int(rng.integers(SIZE)))
-        axes = (int(rng.integers(6, 36)), int(rng.integers(6, 36)))
-        cv2.ellipse(mask, centre, axes, float(rng.uniform(0, 180)), 0, 360, 1, -1)
-    return _two_tone(mask > 0, b, a)
-
-
-def rugs(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
-    """Straight-edged mats and strips of one tone on the other, turned at random: a floor edge that runs
-    across the view as an obstacle's foot does."""
-    mask = np.zeros((SIZE, SIZE), np.uint8)
-    for _ in range(int(rng.integers(1, 4))):
-        centre = tuple(float(v) for v in rng.uniform(0, SIZE, 2))
-        size = tuple(float(v) for v in rng.uniform(12, 80, 2))
-        corners = cv2.boxPoints((centre, size, float(rng.uniform(0, 180))))
-        cv2.fillConvexPoly(mask, np.round(corners).astype(np.int32), 1)
-    return _two_tone(mask > 0, b, a)
-
-
 Pattern = Callable[[np.random.Generator, Rgb, Rgb], np.ndarray]
 
 
@@ -228,10 +197,8 @@ class Palette:
 KNOWN = Palette(KNOWN_HUES, 0.15, (checker, hstripes), (tiles, planks),
                 {"box": (0.7, 0.2, 0.2), "cylinder": (0.2, 0.3, 0.7), "wall": (0.6, 0.6, 0.6),
                  "brick_wall": (0.6, 0.3, 0.2)}, (0.6, 0.6, 0.6))
-# The training family of assorted shapes: the known hues, patterns found in no other family. Its floors are
-# irregular (the known families' are regular tiles and planks), so that a patch edge on the floor is not
-# taken for an obstacle's foot: the validation family's mosaic floors were (docs/experiments.md).
-ASSORTED = Palette(KNOWN_HUES, 0.15, (vstripes, plaid, speckle), (speckle, flagstones, stains, rugs), {},
+# The training family of assorted shapes: the known hues, patterns found in no other family.
+ASSORTED = Palette(KNOWN_HUES, 0.15, (vstripes, plaid, speckle), (tiles, planks, speckle), {},
                    (0.6, 0.6, 0.6))
 UNKNOWN = Palette(UNKNOWN_HUES, 0.0, (dots, diagonal, blobs), (terrazzo, blobs), {}, (0.6, 0.2, 0.6))
 NOVEL = Palette(NOVEL_HUES, 0.0, (rings, chevron, mosaic), (weave, mosaic), {}, (0.75, 0.7, 0.15))

@@ -9,23 +9,13 @@ from dataclasses import replace
 from functools import cache
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from pipeline.runtime.config import compose
 from sim.bullet import connect, p
 from sim.obstacles import ObstacleSpec, placed_footprint
 from sim.params import FAMILIES, WorldSpec
-from sim.textures import (
-    KNOWN_HUES,
-    NOVEL_HUES,
-    PALETTES,
-    UNKNOWN_HUES,
-    Pattern,
-    flagstones,
-    rugs,
-    stains,
-)
+from sim.textures import KNOWN_HUES, NOVEL_HUES, PALETTES, UNKNOWN_HUES
 from sim.world import World, build_world
 
 LASER_HEIGHT = float(compose().robot.laser.height_m)
@@ -131,18 +121,3 @@ def test_training_floors_share_no_pattern_with_the_heldout_families() -> None:
     heldout = {f for family in ("unknown", "novel") for f in PALETTES[family].floor_patterns}
     for family in ("sparse", "dense", "assorted", "composite"):
         assert heldout.isdisjoint(PALETTES[family].floor_patterns), family
-
-
-@pytest.mark.parametrize("pattern", [flagstones, stains, rugs])
-def test_irregular_floors_are_patches_of_two_tones(pattern: Pattern) -> None:
-    a, b = (0.8, 0.2, 0.1), (0.1, 0.3, 0.9)
-    shares = []
-    for seed in range(8):
-        img = pattern(np.random.default_rng(seed), a, b)
-        is_a = np.all(img == (np.asarray(a) * 255).astype(np.uint8), axis=-1)
-        is_b = np.all(img == (np.asarray(b) * 255).astype(np.uint8), axis=-1)
-        assert np.all(is_a | is_b)
-        shares.append(is_a.mean())
-        # patches, not noise: most pixels have the same tone as their right-hand neighbour
-        assert (is_a[:, 1:] == is_a[:, :-1]).mean() > 0.9
-    assert min(shares) < 0.95 and max(shares) > 0.05 and len(set(shares)) == 8  # both tones, seeded
