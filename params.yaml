@@ -371,6 +371,14 @@ drive:
     - 1.8
     range_bearing_deg: 14.0
     pass_auc: 0.75
+    floor_families:
+    - dense
+    - sparse
+    - assorted
+    - novel
+    - unknown
+    floor_frames: 48
+    floor_limit: 0.1
   video:
     family: dense
     fps: 10

@@ -91,6 +91,7 @@ SETS = {"val": LoopSet(VALIDATION_LOOPS, "validation", validation=True, small=Fa
         "small": LoopSet(SMALL_LOOPS, "small", validation=False, small=True)}
 CAMERA_OUTPUTS = ("prototype.json", "drive.mp4", "bag_predictions.mp4")  # written only with the camera arm
 PROTOTYPE_KINDS = ("empty", "distances", "ranges")
+FLOOR = "floor:"  # a prototype job's kind prefix: empty floors of the family named after it
 WARMUP_CALLS = 3
 
 
@@ -272,13 +273,18 @@ def _recorder(job: EpisodeJob, worker: Worker, scenario: Scenario, sim: Simulato
 def _prototype_frames(kind: str, worker: Worker) -> tuple[np.ndarray, np.ndarray]:
     context = worker.context
     tests = context.prototype
+    world = context.world
     if kind == "empty":
         scenes = prototype.empty_scenes(tests.empty_frames, np.random.default_rng([context.seed, 4431]))
+    elif kind.startswith(FLOOR):  # the family's look; each view's arena seeded apart, so another floor
+        world = replace(world, family=kind.removeprefix(FLOOR))
+        scenes = prototype.empty_scenes(tests.floor_frames, np.random.default_rng(
+            [context.seed, 4432, FAMILIES.index(world.family)]))
     elif kind == "distances":
         scenes = prototype.distance_scenes(list(tests.distances))
     else:
         scenes = prototype.range_scenes(list(tests.range_distances), tests.range_bearing_deg)
-    seen = [prototype.observe(scene, context.world, context.robot, context.seed + k, worker.predict,
+    seen = [prototype.observe(scene, world, context.robot, context.seed + k, worker.predict,
                               worker.geometry)
             for k, scene in enumerate(scenes)]
     return np.array([s[0] for s in seen]), np.array([s[1] for s in seen])
@@ -293,7 +299,8 @@ def set_families(drive: DriveSettings) -> dict[str, list[str]]:
 def check_settings(drive: DriveSettings, heldout: str | None) -> None:
     """What the plan needs of the `drive` group; one ConfigError naming the key otherwise."""
     for key, families in (("drive.families", drive.families),
-                          ("drive.validation_families", drive.validation_families)):
+                          ("drive.validation_families", drive.validation_families),
+                          ("drive.prototype.floor_families", drive.prototype.floor_families)):
         unknown = sorted(set(families) - set(FAMILIES))
         if unknown:
             raise ConfigError(f"{key}: unknown families {unknown}; known: {list(FAMILIES)}")
@@ -339,7 +346,9 @@ def plan(cfg: DictConfig) -> list[EpisodeJob | PrototypeJob]:
         episodes = [replace(j, record=True) if j == shown else j for j in episodes]
     blind = [EpisodeJob("test", family, k, loop_seed(seed, family, k, TEST_LOOPS), "blind")
              for family in families["test"] for k in range(drive.loops.blind)]
-    prototypes = [PrototypeJob(kind) for kind in PROTOTYPE_KINDS] if camera else []
+    prototypes = ([PrototypeJob(kind) for kind in PROTOTYPE_KINDS]
+                  + [PrototypeJob(f"{FLOOR}{family}") for family in drive.prototype.floor_families]
+                  if camera else [])
 
     def with_bag(job: EpisodeJob) -> EpisodeJob:  # drive.bags: filmed = drive.mp4's episode, all, none
         wanted = drive.bags == "all" or (drive.bags == "filmed" and job.record)
@@ -491,9 +500,13 @@ def write_episodes(path: Path, outcomes: list[EpisodeOutcome]) -> None:
 
 
 def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: list[EpisodeOutcome],
-                    drive: DriveSettings, threshold: float) -> dict[str, Any]:
-    """The four tests of thesis 4.4.3 by name, each with its numbers and pass/fail."""
+                    drive: DriveSettings, threshold: float, memory: dict[str, Any]) -> dict[str, Any]:
+    """The four tests of thesis 4.4.3 and the empty floors by name, each with its numbers and pass/fail.
+    The floors are scored on the cells the controller's map reads (`memory`: its rows, its threshold;
+    without a map, every row at the rise threshold)."""
     proto = drive.prototype
+    map_rows = slice(*memory.get("rows", (0, None)))
+    map_threshold = float(memory.get("threshold", threshold))
     pairs: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for family in dict.fromkeys([*drive.families, *drive.validation_families]):
         got = [o.pairs for o in outcomes if o.job.arm == "camera" and o.job.family == family and o.pairs]
@@ -510,6 +523,9 @@ def score_prototype(frames: dict[str, tuple[np.ndarray, np.ndarray]], outcomes: 
                                                        list(proto.distances), threshold,
                                                        proto.pass_distance_fraction),
         "correct_ranges": prototype.score_ranges(range_predictions, range_truths, scenes),
+        "empty_floors": prototype.score_floors(
+            {family: frames[f"{FLOOR}{family}"][0] for family in proto.floor_families}, map_rows,
+            map_threshold, proto.floor_limit),
     }
 
 
@@ -564,7 +580,8 @@ def run(cfg: DictConfig) -> None:
         metrics, rows = summarize(outcomes, set_families(drive))
         if model is not None:
             frames = {r[0]: (r[1], r[2]) for r in results if isinstance(r, tuple)}
-            tests = score_prototype(frames, outcomes, drive, drive.prototype.rise)
+            tests = score_prototype(frames, outcomes, drive, drive.prototype.rise,
+                                    dict(context.controller.get("memory") or {}))
             video = drive.video
             recorded = next(o for o in outcomes if o.job.record)
             label = f"{recorded.job.family} seed {recorded.job.seed}: {cfg.controller.name}"
@@ -593,7 +610,10 @@ def run(cfg: DictConfig) -> None:
     })
     if tests:
         metrics.update({"prototype_passed": passed, "prototype_total": len(tests),
-                        **{f"prototype_{name}_passed": bool(test["passed"]) for name, test in tests.items()}})
+                        **{f"prototype_{name}_passed": bool(test["passed"]) for name, test in tests.items()},
+                        # per family, for `dvc exp show` and `dvc metrics diff`
+                        **{f"floor_false_obstacles_{case['family']}": case["false_obstacle_share"]
+                           for case in tests["empty_floors"]["cases"]}})
     write_json(out / "metrics.json", metrics)
     if metrics.get("test_blind_success_rate", 0.0) > 0:  # a loop with a free straight leg: it tests nothing
         print("drive: warning: the blind controller closed a loop; check loop.shape", file=sys.stderr)

@@ -112,6 +112,21 @@ def test_prototype_scores_hand_made_grids() -> None:
     assert not prototype.score_empty(np.full((4, 16, 5), 0.6), 0.5)["passed"]
 
 
+def test_empty_floors_count_the_views_with_a_false_obstacle_on_the_map() -> None:
+    clean = np.full((10, 16, 5), 0.1)
+    far = clean.copy()
+    far[:4, 12, 2] = 0.9  # beyond the map's rows: the map never reads it
+    near = clean.copy()
+    near[:3, 2, 4] = 0.4  # just above the map's threshold, in three views
+    scored = prototype.score_floors({"dense": far, "novel": near}, slice(0, 10), 0.35, 0.2)
+    shares = {case["family"]: case["false_obstacle_share"] for case in scored["cases"]}
+    assert shares == {"dense": 0.0, "novel": 0.3}
+    novel = scored["cases"][1]
+    assert novel["ci95_low"] < 0.3 < novel["ci95_high"]
+    assert not scored["passed"]  # 0.3 of the novel views against a limit of 0.2
+    assert prototype.score_floors({"dense": far}, slice(0, 10), 0.35, 0.2)["passed"]
+
+
 def test_heatmap_puts_the_farthest_row_on_top() -> None:
     grid = np.zeros((16, 5))
     grid[-1] = 1.0
@@ -133,7 +148,8 @@ def stage_cfg(stage_paths: list[str], tmp_path: Path, export_path: Path, workers
         "loop.timeout_s=12", f"drive.workers={workers}", "drive.video.frames=20",
         "drive.video.bag_frames=10",
         "drive.prototype.empty_frames=2", "drive.prototype.distances=[1.5,2.5]",
-        "drive.prototype.range_distances=[2.0]",
+        "drive.prototype.range_distances=[2.0]", "drive.prototype.floor_families=[dense,novel]",
+        "drive.prototype.floor_frames=2",
     ])
 
 
@@ -186,8 +202,12 @@ def test_stage_writes_its_outputs_the_same_for_any_worker_count(tmp_path: Path, 
     paired = {(row.set, row.arm, row.family): row for row in paired_rows(*runs, pair(*runs)[0])}
     assert {key: (row.successes_a, row.only_a + row.only_b) for key, row in paired.items()} == {
         (row["set"], row["arm"], row["family"]): (int(row["successes"]), 0) for row in table}
-    assert set(outputs[1][2]) == {"unknown_obstacles", "empty_areas", "correct_distances", "correct_ranges"}
-    assert metrics["prototype_total"] == 4
+    assert set(outputs[1][2]) == {"unknown_obstacles", "empty_areas", "correct_distances", "correct_ranges",
+                                  "empty_floors"}
+    assert metrics["prototype_total"] == 5
+    floors = outputs[1][2]["empty_floors"]["cases"]
+    assert [(case["family"], case["views"]) for case in floors] == [("dense", 2), ("novel", 2)]
+    assert metrics["floor_false_obstacles_novel"] == floors[1]["false_obstacle_share"]
     assert outputs[1] == outputs[2]
     for video, frames in (("drive.mp4", 20), ("bag_predictions.mp4", 10)):
         with av.open(str(out / video)) as container:  # H.264, the codec browsers play

@@ -43,6 +43,11 @@ prototype:
   range_distances: [1.5, 1.8]                      # m, post left / centre / right
   range_bearing_deg: 14.0                          # left/right posts: within the labels' reach
   pass_auc: 0.75          # unknown family: pooled-cell AUC vs the laser grid
+  floor_families: [dense, sparse, assorted, novel, unknown]  # empty floors of each family's look: training,
+                                                             # validation and test families
+  floor_frames: 48        # views per family, each in its own obstacle-free arena (another floor)
+  floor_limit: 0.1        # pass when in every family at most this share of views puts a false obstacle on the
+                          # map (a cell of the map's rows above its threshold: controller.memory)
 video:
   family: dense           # the camera episode shown in drive.mp4 (its first test loop)
   fps: 10

@@ -1,5 +1,6 @@
 """The simulation prototype tests of thesis 4.4.3, automated and scored: the model on raw camera frames
-of placed scenes (empty areas, correct distances, correct ranges) and on the unknown family's frames."""
+of placed scenes (empty areas, correct distances, correct ranges) and on the unknown family's frames; and
+ours, empty floors in every family's look, where a false obstacle on the map can wall a robot in."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from typing import Any
 import numpy as np
 from sklearn.metrics import roc_auc_score
 
+from pipeline.evaluation.intervals import wilson_interval
 from pipeline.labelling.oracle import GridGeometry
 from sim.control.zones import zone_columns, zone_means
 from sim.obstacles import ObstacleSpec
@@ -75,6 +77,20 @@ def score_empty(predictions: np.ndarray, limit: float) -> dict[str, Any]:
     p95 = float(np.percentile(frame_max, 95))
     return {"frames": len(predictions), "max": float(frame_max.max()), "mean": float(predictions.mean()),
             "p95_frame_max": p95, "limit": limit, "passed": p95 < limit}
+
+
+def score_floors(predictions: Mapping[str, np.ndarray], rows: slice, threshold: float, limit: float
+                 ) -> dict[str, Any]:
+    """Per family, the share of views of an empty floor (N, P, R) that put a false obstacle on the map (a
+    cell of `rows` above `threshold`), with its Wilson interval; pass when no family's exceeds `limit`."""
+    cases = []
+    for family, frames in predictions.items():
+        alarms = int((frames[:, rows] > threshold).any(axis=(1, 2)).sum())
+        low, high = wilson_interval(alarms, len(frames))
+        cases.append({"family": family, "views": len(frames), "false_obstacle_share": alarms / len(frames),
+                      "ci95_low": low, "ci95_high": high})
+    return {"rows": [rows.start, rows.stop], "threshold": threshold, "limit": limit, "cases": cases,
+            "passed": all(case["false_obstacle_share"] <= limit for case in cases)}
 
 
 def score_distances(predictions: np.ndarray, truths: np.ndarray, distances: list[float],

@@ -23,6 +23,9 @@ class PrototypeSettings:
     range_distances: tuple[float, ...]
     range_bearing_deg: float
     pass_auc: float
+    floor_families: tuple[str, ...]
+    floor_frames: int
+    floor_limit: float
 
 
 @dataclass(frozen=True)
