@@ -150,6 +150,7 @@ def test_every_option_of_every_group_validates(choice: str) -> None:
     (["evaluate.roc_cells=[[0,-2]]"], "evaluate.roc_cells[0][1] = -2: expected an integer >= 0"),
     (["controller=v1", "controller.max_detour_deg=wide"], "controller.max_detour_deg = 'wide'"),  # v1's key
     (["+acquire.mixed.sparse={bags:-3}"], "acquire.mixed.sparse.bags = -3: expected a number >= 0"),
+    (["drive.prototype.floor_frames=0"], "drive.prototype.floor_frames = 0: expected an integer >= 1"),
 ])
 @pytest.mark.faults
 def test_wrong_type_or_range_is_a_config_error_naming_key_and_value(overrides: list[str], message: str

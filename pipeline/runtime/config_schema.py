@@ -79,6 +79,8 @@ RANGES: dict[str, Range] = {
     "drive.failures.free_below": PROBABILITY,
     "drive.failures.stuck_progress_m": NON_NEGATIVE,
     "drive.pair_every": AT_LEAST_ONE,
+    "drive.prototype.*_frames": AT_LEAST_ONE,  # views of the empty-area and empty-floor tests
+    "drive.prototype.floor_limit": PROBABILITY,  # a share of views
     "executor.ray.num_cpus": POSITIVE,    # CPUs per Ray task (fractions allowed)
     "executor.ray.max_retries": COUNT,
     "world.obstacles.prism_sides[]": Range(3),
