@@ -59,8 +59,12 @@ def test_plan_drives_every_set_with_camera_and_the_oracle_and_blind_on_the_first
     # the slow arms first, the prototype tests between, the fast blind episodes last
     kinds = [j.arm if isinstance(j, drive.EpisodeJob) else "prototype" for j in jobs]
     first = kinds.index("prototype")
-    assert set(kinds[:first]) == {"camera", "oracle"} and kinds[first:first + 3] == ["prototype"] * 3
-    assert set(kinds[first + 3:]) == {"blind"}
+    # the thesis' three, then one empty-floor test per family
+    floors = [j.kind for j in jobs if isinstance(j, drive.PrototypeJob)][3:]
+    assert floors == [f"floor:{family}" for family in compose(SMALL).drive.prototype.floor_families]
+    tests = 3 + len(floors)
+    assert set(kinds[:first]) == {"camera", "oracle"} and kinds[first:first + tests] == ["prototype"] * tests
+    assert set(kinds[first + tests:]) == {"blind"}
     [shown] = [j for j in runs if j.record]
     assert (shown.loops, shown.arm, shown.family, shown.index) == ("test", "camera", "dense", 0)
 
