@@ -60,9 +60,10 @@ def test_plan_drives_every_set_with_camera_and_the_oracle_and_blind_on_the_first
     kinds = [j.arm if isinstance(j, drive.EpisodeJob) else "prototype" for j in jobs]
     first = kinds.index("prototype")
     # the thesis' three, then one empty-floor test per family
-    floors = [j.kind for j in jobs if isinstance(j, drive.PrototypeJob)][3:]
-    assert floors == [f"floor:{family}" for family in compose(SMALL).drive.prototype.floor_families]
-    tests = 3 + len(floors)
+    thesis = len(drive.PROTOTYPE_KINDS)
+    floors = [j.kind for j in jobs if isinstance(j, drive.PrototypeJob)][thesis:]
+    assert floors == [f"{drive.FLOOR}{family}" for family in compose(SMALL).drive.prototype.floor_families]
+    tests = thesis + len(floors)
     assert set(kinds[:first]) == {"camera", "oracle"} and kinds[first:first + tests] == ["prototype"] * tests
     assert set(kinds[first + tests:]) == {"blind"}
     [shown] = [j for j in runs if j.record]

@@ -84,15 +84,13 @@ def score_floors(predictions: Mapping[str, np.ndarray], rows: slice, threshold: 
     """Per family, the share of views of an empty floor (N, P, R) that put a false obstacle on the map (a
     cell of `rows` above `threshold`), with its Wilson interval; pass when no family's exceeds `limit`."""
     cases: list[dict[str, Any]] = []
-    shares = []
     for family, frames in predictions.items():
         alarms = int((frames[:, rows] > threshold).any(axis=(1, 2)).sum())
         low, high = wilson_interval(alarms, len(frames))
-        shares.append(alarms / len(frames))
-        cases.append({"family": family, "views": len(frames), "false_obstacle_share": shares[-1],
+        cases.append({"family": family, "views": len(frames), "false_obstacle_share": alarms / len(frames),
                       "ci95_low": low, "ci95_high": high})
     return {"rows": [rows.start, rows.stop], "threshold": threshold, "limit": limit, "cases": cases,
-            "passed": all(share <= limit for share in shares)}
+            "passed": all(case["false_obstacle_share"] <= limit for case in cases)}
 
 
 def score_distances(predictions: np.ndarray, truths: np.ndarray, distances: list[float],
