@@ -165,7 +165,6 @@ acquire:
       progress: 0.3
       slow_speed: 0.3
       berth_detour_deg: 30.0
-      creep_horizon: 0.0
       speed: 0.35
       gain: 2.0
       heading_gate_deg: 25.0
@@ -310,7 +309,6 @@ controller:
   progress: 0.3
   slow_speed: 0.3
   berth_detour_deg: 30.0
-  creep_horizon: 0.0
   speed: 0.35
   gain: 2.0
   heading_gate_deg: 25.0

@@ -127,10 +127,9 @@ def test_free_direction_is_none_when_hemmed_in() -> None:
     assert occupancy.free_direction(ORIGIN, 0.0, 1.5, 0.0, math.radians(10)) is None
 
 
-def version_three(berth_detour_deg: float = 0.0, creep_horizon: float = 0.0, **changes: float
-                  ) -> VersionThree:
+def version_three(berth_detour_deg: float = 0.0, **changes: float) -> VersionThree:
     return VersionThree(MOTION, fresh(**changes), slow_speed=0.2, turn_step_deg=10.0, recovery_steps=100,
-                        progress=0.3, berth_detour_deg=berth_detour_deg, creep_horizon=creep_horizon)
+                        progress=0.3, berth_detour_deg=berth_detour_deg)
 
 
 def test_version_three_goes_straight_on_an_empty_map() -> None:
@@ -192,39 +191,6 @@ def test_version_three_turns_in_place_when_hemmed_in() -> None:
     surrounded(controller.memory)
     command = controller.act(EMPTY, ORIGIN, (5.0, 0.0))
     assert command.linear == 0.0 and command.angular == pytest.approx(1.0)
-
-
-def ringed(occupancy: OccupancyMap) -> OccupancyMap:
-    """Every range rising at row 2, seen turning in place at the origin: obstacles mapped 1.4 m off all
-    round, as a floor the camera misreads puts them (docs/experiments.md "Creeping when hemmed in")."""
-    grid = EMPTY.copy()
-    grid[2:] = 1.0
-    for step in range(12):
-        occupancy.add(grid, Pose2D(0.0, 0.0, step * math.pi / 6))
-    return occupancy
-
-
-@pytest.mark.parametrize(("creep_horizon", "moves"), [(0.0, False), (0.8, True)])
-def test_version_three_creeps_when_hemmed_in_beyond_the_creep_horizon(creep_horizon: float, moves: bool
-                                                                       ) -> None:
-    controller = version_three(creep_horizon=creep_horizon)
-    ringed(controller.memory)
-    assert controller.direction(ORIGIN, 0.0, 1.5) is None
-    command = controller.act(None, ORIGIN, (5.0, 0.0))
-    if moves:  # straight on to the goal, slowly: the ring lies ahead
-        assert command.linear == pytest.approx(0.2) and command.angular == pytest.approx(0.0, abs=1e-6)
-    else:
-        assert command.linear == 0.0 and command.angular == pytest.approx(1.0)
-
-
-def test_version_three_creeps_no_nearer_than_the_creep_horizon_to_what_it_mapped() -> None:
-    """0.7 m on, the ring's cell ahead lies inside the creep horizon: the way straight on is blocked."""
-    controller = version_three(creep_horizon=0.8)
-    ringed(controller.memory)
-    on = Pose2D(0.7, 0.0, 0.0)
-    assert controller.memory.blocked(on, np.zeros(1), 0.8)[0]
-    command = controller.act(None, on, (5.0, 0.0))
-    assert command.linear == 0.0 and command.angular != 0.0
 
 
 def test_version_three_slows_down_while_something_lies_ahead() -> None:

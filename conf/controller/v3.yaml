@@ -11,8 +11,6 @@ progress: 0.3             # m
 slow_speed: 0.3           # m/s while something lies on the map ahead
 berth_detour_deg: 30.0    # the most extra turn from the goal taken to keep memory.berth: pass wide where it
                           # can, close only where it must
-creep_horizon: 0.0        # m: hemmed in on the map, creep at slow_speed along the first direction free over this
-                          # shorter path before turning in place (0: turn at once)
 # MoveTowardsGoal (eq. 11, eq. 12)
 speed: 0.35               # m/s cruise: more views per metre than 0.5 (measured: fewer collisions)
 gain: 2.0                 # rad/s per rad of eq. 11 error

@@ -141,7 +141,6 @@ RANGES: dict[str, Range] = {
     "*.cell": POSITIVE,
     "*.extent": POSITIVE,
     "*.horizon": POSITIVE,
-    "*.creep_horizon": NON_NEGATIVE,  # 0: no creeping
     "*.side": POSITIVE,
     "*gain": NON_NEGATIVE,
     "*.far": POSITIVE,

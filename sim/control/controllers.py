@@ -60,7 +60,7 @@ def _version_three(motion: Motion, params: Mapping[str, Any], half_fov: float, l
         raise ValueError("controller v3 steers on its map: controller.memory.enabled must be true")
     return VersionThree(motion, memory, float(params["slow_speed"]), float(params["turn_step_deg"]),
                         int(params["recovery_steps"]), float(params["progress"]),
-                        float(params["berth_detour_deg"]), float(params["creep_horizon"]))
+                        float(params["berth_detour_deg"]))
 
 
 def _visbug(motion: Motion, params: Mapping[str, Any], half_fov: float, layout: LabelGrid) -> Controller:

@@ -25,18 +25,10 @@ class VersionThree(Controller):
     much more where it costs at most `berth_detour_deg` of extra turn from the goal, as a costmap's
     inflation makes a planner pass wide where it can and close only where it must: the nearest free
     direction grazes the mapped obstacle, and the camera maps an obstacle's side a cell step or two off.
-
-    Hemmed in on the map, with `creep_horizon` set, it creeps along the first direction free over that
-    shorter path before it turns in place. A grid places an obstacle at the far tip of its row's sector,
-    at least the label threshold (1 m) ahead, so a false alarm is mapped that far off and keeps being
-    mapped that far off from every pose nearer to it, while a real obstacle stays where it was mapped and
-    stops the creep `creep_horizon` short of it. Turning in place instead maps false alarms in every
-    direction until none is free (docs/experiments.md, "Creeping when hemmed in").
     """
 
     def __init__(self, motion: Motion, memory: OccupancyMap, slow_speed: float, turn_step_deg: float,
-                 recovery_steps: int, progress: float, berth_detour_deg: float = 0.0,
-                 creep_horizon: float = 0.0) -> None:
+                 recovery_steps: int, progress: float, berth_detour_deg: float = 0.0) -> None:
         super().__init__(motion)
         self.memory = memory
         self.slow_speed = slow_speed
@@ -44,7 +36,6 @@ class VersionThree(Controller):
         self.recovery_steps = recovery_steps  # steps without `progress` m towards the goal: clear the map
         self.progress = progress
         self.berth_detour = math.radians(berth_detour_deg)  # the most extra turn the map's berth is worth
-        self.creep_horizon = creep_horizon  # m of path checked when none of `horizon` is free; 0: turn
         self.reset()
 
     def reset(self) -> None:
@@ -74,9 +65,6 @@ class VersionThree(Controller):
         horizon = self.memory.params.horizon
         length = min(euclidean_distance((pose.x, pose.y), goal), horizon)
         angle = self.direction(pose, to_goal, length)
-        if angle is None and self.creep_horizon > 0.0:  # hemmed in: creep where the nearer way is free
-            length = min(length, self.creep_horizon)
-            angle = self.memory.free_direction(pose, to_goal, length, self.side, self.turn_step)
         if angle is None:  # hemmed in on the map: turn on and look
             return Command(0.0, (self.side or 1.0) * self.motion.max_angular)
         offset = wrap_angle(angle - to_goal)
