@@ -177,17 +177,6 @@ def speckle(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
     return (field[..., None] * _u8(b) + (1.0 - field[..., None]) * _u8(a)).astype(np.uint8)
 
 
-def stains(rng: np.random.Generator, a: Rgb, b: Rgb) -> np.ndarray:
-    """Round-edged patches of one tone on the other: spills, worn paint, sunlit spots. No straight edge,
-    so that a patch's edge on the floor is not mistaken for a low box's or a post's foot."""
-    mask = np.zeros((SIZE, SIZE), np.uint8)
-    for _ in range(int(rng.integers(3, 9))):
-        centre = (int(rng.integers(SIZE)), int(rng.integers(SIZE)))
-        axes = (int(rng.integers(6, 36)), int(rng.integers(6, 36)))
-        cv2.ellipse(mask, centre, axes, float(rng.uniform(0, 180)), 0, 360, 1, -1)
-    return _two_tone(mask > 0, b, a)
-
-
 Pattern = Callable[[np.random.Generator, Rgb, Rgb], np.ndarray]
 
 
@@ -208,10 +197,8 @@ class Palette:
 KNOWN = Palette(KNOWN_HUES, 0.15, (checker, hstripes), (tiles, planks),
                 {"box": (0.7, 0.2, 0.2), "cylinder": (0.2, 0.3, 0.7), "wall": (0.6, 0.6, 0.6),
                  "brick_wall": (0.6, 0.3, 0.2)}, (0.6, 0.6, 0.6))
-# The training family of assorted shapes: the known hues, patterns found in no other family. Half its floors
-# carry round-edged stains (the known families' are regular tiles and planks), so that a patch on the floor
-# is floor (docs/experiments.md "Stains on the assorted floors").
-ASSORTED = Palette(KNOWN_HUES, 0.15, (vstripes, plaid, speckle), (speckle, stains), {},
+# The training family of assorted shapes: the known hues, patterns found in no other family.
+ASSORTED = Palette(KNOWN_HUES, 0.15, (vstripes, plaid, speckle), (tiles, planks, speckle), {},
                    (0.6, 0.6, 0.6))
 UNKNOWN = Palette(UNKNOWN_HUES, 0.0, (dots, diagonal, blobs), (terrazzo, blobs), {}, (0.6, 0.2, 0.6))
 NOVEL = Palette(NOVEL_HUES, 0.0, (rings, chevron, mosaic), (weave, mosaic), {}, (0.75, 0.7, 0.15))
