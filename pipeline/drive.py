@@ -22,8 +22,6 @@ import itertools
 import os
 import shutil
 import sys
-from collections import deque
-from collections.abc import Callable
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -167,44 +165,16 @@ class Worker:
         model = load_export(context.model_path)
         height, width = model.image_size
         for _ in range(WARMUP_CALLS):  # first calls allocate and optimize: not part of the latency
-            model.predict(np.zeros((height, width, model.channels), np.uint8), context.mirror_average)
+            model.predict(np.zeros((height, width, 3), np.uint8), context.mirror_average)
         grid = LabelGrid(model.distances, model.range_edges, context.grid.threshold)
         return cls(context, model, GridGeometry(grid, robot.radius, robot.laser.mount_yaw))
 
     def predict(self, rgb: np.ndarray) -> np.ndarray:
-        """(P, R) probabilities of one camera frame (a still scene for a model of two stacked frames)."""
-        model = self._model()
-        height, width = model.image_size
-        frame = resize_to_model(rgb, width, height)
-        return self._run(frame, frame)
-
-    def perception(self) -> Callable[[np.ndarray], np.ndarray]:
-        """One episode's camera perception: `predict`, or with two stacked frames a fresh memory of the
-        frames of the last `frame_gap_s` (the first steps see a still scene, as training's first frames)."""
-        model = self._model()
-        if model.channels == 3:
-            return self.predict
-        height, width = model.image_size
-        lag = max(1, round(model.frame_gap_s / self.context.limits.control_dt))
-        seen: deque[np.ndarray] = deque(maxlen=lag)
-
-        def perceive(rgb: np.ndarray) -> np.ndarray:
-            frame = resize_to_model(rgb, width, height)
-            earlier = seen[0] if len(seen) == lag else frame
-            seen.append(frame)
-            return self._run(frame, earlier)
-
-        return perceive
-
-    def _model(self) -> ExportedModel:
+        """(P, R) probabilities of one camera frame."""
         if self.model is None:
             raise RuntimeError("the camera arm needs the model: the plan and the context disagree")
-        return self.model
-
-    def _run(self, frame: np.ndarray, earlier: np.ndarray) -> np.ndarray:
-        model = self._model()
-        image = frame if model.channels == 3 else np.concatenate([frame, earlier], axis=-1)
-        return model.predict(image, self.context.mirror_average)
+        height, width = self.model.image_size
+        return self.model.predict(resize_to_model(rgb, width, height), self.context.mirror_average)
 
     def oracle_grid(self, scan: Any) -> np.ndarray:
         return self.geometry.laser(scan)
@@ -265,8 +235,8 @@ def run_job(worker: Worker, job: EpisodeJob | PrototypeJob
                     at_contact.append((grid, worker.oracle_grid(s.scan())))
 
             result = run_episode(sim, scenario.goals, worker.controller_for("camera"), observe,
-                                 worker.perception(), context.limits, context.robot.radius, on_step,
-                                 on_contact, on_goal)
+                                 worker.predict, context.limits, context.robot.radius, on_step, on_contact,
+                                 on_goal)
         elif job.arm == "oracle":
             result = run_episode(sim, scenario.goals, worker.controller_for("oracle"), Simulator.scan,
                                  worker.oracle_grid, context.limits, context.robot.radius, record,

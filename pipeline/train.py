@@ -118,9 +118,7 @@ def run(cfg: DictConfig) -> None:
                                      "training needs both splits")
         data = training_data(reader, dataset.rows[train_np], dataset.rows[val_np], settings.batch_size,
                              settings.stream, settings.max_dataset_mib, settings.shuffle_buffer_chunks,
-                             device, notify=lambda line: print(line, file=sys.stderr),
-                             frame_gap_s=(float(cfg.model.frame_gap_s)
-                                          if int(cfg.model.get("input_frames", 1)) > 1 else None))
+                             device, notify=lambda line: print(line, file=sys.stderr))
         mean, std = data.mean, data.std
         model_cfg = container(cfg.model)
         image_size = reader.frame_shape[:2]

@@ -11,6 +11,4 @@ blocks_per_stage: 2       # residual blocks per stage (the first strided): 2 x 3
 block: basic              # basic (two 3x3 convs) | separable (depthwise 3x3 + pointwise 1x1, MobileNet)
 head_grid: [4, 5]         # rows x columns the feature map is averaged onto (80x64 gives 4 x 5 exactly)
 dense_units: []           # hidden dense layers before the output layer; none: linear on the grid's features
-input_frames: 1           # 2: the frame and the view frame_gap_s earlier stacked as 6 channels (motion cues)
-frame_gap_s: 0.4          # s between the two views (drive: 2 control steps at 5 Hz)
 dropout: 0.2              # on the inputs of every dense layer

@@ -212,8 +212,7 @@ def write_bag_video(path: Path, bags: Sequence[Path], model: ExportedModel, topi
                            1, len(pose))
             top = TopDown((float(pose[:, 0].mean()), float(pose[:, 1].mean())),
                           float(max(np.ptp(pose[:, 0]), np.ptp(pose[:, 1]))) + 2.0, height)
-            inputs = images if model.channels == 3 else np.concatenate([images, images], axis=-1)  # SCRATCH
-            for image, grid, n in zip(images, model.predict(inputs), upto, strict=True):
+            for image, grid, n in zip(images, model.predict(images), upto, strict=True):
                 trail = [(float(x), float(y)) for x, y in pose[:n, :2]]
                 writer.write(side_by_side(upscale(image, height), heatmap(grid, height),
                                           top.draw([], [], trail, float(pose[n - 1, 2]), bag.name)))

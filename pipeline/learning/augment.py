@@ -138,34 +138,19 @@ class Augmenter:
     def __init__(self, aug: Augmentation, frame_shape: tuple[int, int, int], batch_size: int,
                  generator: torch.Generator) -> None:
         self.aug, self.generator = aug, generator
-        self.frame_size = frame_shape[0] * frame_shape[1] * 3  # one RGB frame (an input may stack two)
+        self.frame_size = frame_shape[0] * frame_shape[1] * frame_shape[2]
         self.noise_bank = torch.empty(0, device=generator.device)
         if aug.noise_std > 0:
-            size = NOISE_BANK_BATCHES * batch_size * frame_shape[0] * frame_shape[1] * frame_shape[2]
+            size = NOISE_BANK_BATCHES * batch_size * self.frame_size
             self.noise_bank = torch.randn(size, device=generator.device, generator=generator)
 
     def __call__(self, images: Tensor, labels: Tensor, mask: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        if images.shape[-1] == 6:  # a frame and its earlier view: one draw for both, or they disagree
-            pairs = len(images)
-            self._repeat = 2
-            try:
-                views = torch.cat([images[..., :3], images[..., 3:]])
-                both, labels, mask = self._augment(views, labels, mask)
-            finally:
-                self._repeat = 1
-            out = torch.cat([both[:pairs], both[pairs:]], dim=1)
-            return out.contiguous(memory_format=torch.channels_last), labels, mask
-        return self._augment(images, labels, mask)
-
-    def _augment(self, images: Tensor, labels: Tensor, mask: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         aug, n = self.aug, images.shape[0]
         mirror = self._uniform(n) < 0.5 if aug.flip else None
-        cells = None if mirror is None else mirror[:len(labels)]
-        if mirror is not None and cells is not None and aug.geometric:  # the resampling mirrors the frames
-            labels, mask = flip_cells(labels, mask, cells)
-        elif mirror is not None and cells is not None:
-            images = torch.where(mirror.view(-1, 1, 1, 1), images.flip(2), images)
-            labels, mask = flip_cells(labels, mask, cells)
+        if mirror is not None and aug.geometric:  # the resampling mirrors the frames
+            labels, mask = flip_cells(labels, mask, mirror)
+        elif mirror is not None:
+            images, labels, mask = flip_horizontal(images, labels, mask, mirror)
         if not (aug.colour or aug.geometric or aug.blur > 0 or aug.noise_std > 0):
             return images.float().permute(0, 3, 1, 2), labels, mask  # channels-last memory as it is
         # planar float frames; the layout change is cheap on uint8 (a quarter of the bytes)
@@ -208,12 +193,8 @@ class Augmenter:
         out = torch.bmm(contrast * colour, planar.view(n, 3, -1)).view(planar.shape)
         return out.add_(offset.view(-1, 1, 1, 1))
 
-    _repeat = 1  # 2 while augmenting pairs: each draw is made for the first half and repeated
-
     def _uniform(self, *shape: int) -> Tensor:
-        first = (shape[0] // self._repeat, *shape[1:])
-        draw = torch.rand(*first, device=self.generator.device, generator=self.generator)
-        return draw.repeat(self._repeat, *([1] * (len(shape) - 1))) if self._repeat > 1 else draw
+        return torch.rand(*shape, device=self.generator.device, generator=self.generator)
 
     def _spread(self, *shape: int) -> Tensor:
         """Uniform draws in [-1, 1)."""

@@ -18,7 +18,6 @@ from pipeline.runtime.errors import ConfigError
 
 STATS_CHUNK = 2048  # frames converted to float at a time, so statistics never need a float copy of all
 STREAM_MODES = ("auto", "always", "never")
-PAIR_TOLERANCE_S = 0.06  # s: an earlier view further than this from the wanted time is no pair
 
 
 def streams(mode: str, images_mib: float, limit_mib: float, path: object) -> bool:
@@ -41,63 +40,28 @@ class BatchSource(Protocol):
     def next(self) -> tuple[Tensor, Tensor, Tensor]: ...
 
 
-def previous_frames(bag_index: np.ndarray, stamp: np.ndarray, gap_s: float, tolerance_s: float) -> np.ndarray:
-    """For each frame, the position of its bag's frame taken `gap_s` earlier (the nearest within
-    `tolerance_s`), or its own position where its bag has none (the first frames of a run): the
-    network then sees a still scene, as at the start of a drive."""
-    n = len(stamp)
-    if n == 0:
-        return np.zeros(0, np.int64)
-    order = np.lexsort((stamp, bag_index))
-    bags, times = bag_index[order], stamp[order]
-    first = np.searchsorted(bags, bags, side="left")
-    since = times - times[first]  # seconds since the bag's first frame held here
-    span = float(since.max()) + gap_s + 1.0  # one bag's keys never reach the next bag's
-    key = bags.astype(np.float64) * span + since
-    target = key - gap_s
-    after = np.clip(np.searchsorted(key, target), 0, n - 1)
-    before = np.clip(after - 1, 0, n - 1)
-    pick = np.where(np.abs(key[before] - target) < np.abs(key[after] - target), before, after)
-    ok = (bags[pick] == bags) & (np.abs(times[pick] - (times - gap_s)) <= tolerance_s)
-    pick = np.where(ok, pick, np.arange(n))
-    out = np.empty(n, np.int64)
-    out[order] = order[pick]
-    return out
-
-
 @dataclass
 class Frames:
-    """Images uint8 (N, H, W, 3), labels uint8 and mask bool (N, P, R), all on the training device;
-    `previous` (N,), where set, the position of each frame's earlier view, stacked behind it as three
-    more channels."""
+    """Images uint8 (N, H, W, 3), labels uint8 and mask bool (N, P, R), all on the training device."""
 
     images: Tensor
     labels: Tensor
     mask: Tensor
-    previous: Tensor | None = None
 
     @classmethod
-    def from_arrays(cls, arrays: tuple[np.ndarray, np.ndarray, np.ndarray], device: torch.device,
-                    previous: np.ndarray | None = None) -> Frames:
+    def from_arrays(cls, arrays: tuple[np.ndarray, np.ndarray, np.ndarray], device: torch.device) -> Frames:
         """From images, labels and mask as a dataset reader returns them."""
-        tensors = [torch.from_numpy(a).to(device) for a in arrays]
-        return cls(*tensors, previous=None if previous is None else torch.from_numpy(previous).to(device))
+        return cls(*(torch.from_numpy(a).to(device) for a in arrays))
 
     @property
     def frame_shape(self) -> tuple[int, int, int]:
-        """(H, W, C) of one network input: 3 channels, 6 with the earlier view."""
+        """(H, W, 3) of one frame."""
         _, height, width, channels = self.images.shape
-        return height, width, channels * (1 if self.previous is None else 2)
-
-    def inputs(self, index: Tensor) -> Tensor:
-        """The network inputs uint8 (B, H, W, C) of the frames `index`."""
-        if self.previous is None:
-            return self.images[index]
-        return torch.cat([self.images[index], self.images[self.previous[index]]], dim=-1)
+        return height, width, channels
 
     def batch(self, index: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """Inputs uint8 (B, H, W, C), labels and mask of the frames `index`."""
-        return self.inputs(index), self.labels[index], self.mask[index]
+        """Images uint8 (B, H, W, 3), labels and mask of the frames `index`."""
+        return self.images[index], self.labels[index], self.mask[index]
 
     def image_blocks(self, indices: Tensor) -> Iterable[Tensor]:
         """The images of `indices`, a bounded block at a time (for `channel_stats`)."""
@@ -176,7 +140,7 @@ class TrainingData:
 
 def training_data(reader: DatasetReader, train_rows: np.ndarray, val_rows: np.ndarray, batch_size: int,
                   stream_mode: str, limit_mib: float, buffer_chunks: int, device: torch.device,
-                  notify: Callable[[str], None], frame_gap_s: float | None = None) -> TrainingData:
+                  notify: Callable[[str], None]) -> TrainingData:
     """The train and val frames (file rows) of `reader`'s dataset, in memory when their images fit in
     `limit_mib` (never the test split's), else the val frames in memory and the train split streamed
     (`streams`); `notify` hears one line when it streams."""
@@ -184,20 +148,12 @@ def training_data(reader: DatasetReader, train_rows: np.ndarray, val_rows: np.nd
     held = np.sort(np.concatenate([train_rows, val_rows]))
     mib = len(held) * frame_bytes / 2**20
     if not streams(stream_mode, mib, limit_mib, reader.path):
-        previous = None
-        if frame_gap_s is not None:
-            index = reader.index
-            previous = previous_frames(index.bag_index[held], index.stamp[held], frame_gap_s,
-                                       PAIR_TOLERANCE_S)
-        frames = Frames.from_arrays(reader.read(held), device, previous)
+        frames = Frames.from_arrays(reader.read(held), device)
         train_idx, val_idx = (torch.from_numpy(np.searchsorted(held, rows)).to(device)
                               for rows in (train_rows, val_rows))
         mean, std = channel_stats(frames.image_blocks(train_idx))
         return TrainingData(frames, val_idx, mean, std, streamed=False,
                             batches=lambda g: MemoryBatches(frames, train_idx, batch_size, g))
-    if frame_gap_s is not None:
-        raise ConfigError(f"{reader.path}: two stacked frames (model.input_frames=2) need the train and val "
-                          "images in memory; streaming reads chunks apart")
     why = (f"the train and val images need {mib:.0f} MiB, more than train.max_dataset_mib={limit_mib:g}"
            if mib > limit_mib else "train.stream=always")
     notify(f"train: {reader.path}: {why}; streaming the train split in chunks of {reader.chunk_frames} "

@@ -97,8 +97,6 @@ class ExportedModel(GridShape):
     distances: np.ndarray
     range_edges: np.ndarray
     runtime: str  # "onnxruntime" or "torchscript"
-    channels: int = 3  # 6: the frame and its earlier view, `frame_gap_s` before it
-    frame_gap_s: float = 0.0
 
     def predict(self, images: np.ndarray, mirror_average: bool = False) -> np.ndarray:
         """uint8 RGB frames (N, H, W, 3) or one frame (H, W, 3), already at `image_size`, to
@@ -109,9 +107,9 @@ class ExportedModel(GridShape):
         so both views are as valid, and their mean errs less (the near rows most)."""
         single = images.ndim == 3
         batch = images[None] if single else images
-        if batch.dtype != np.uint8 or batch.shape[1:] != (*self.image_size, self.channels):
+        if batch.dtype != np.uint8 or batch.shape[1:] != (*self.image_size, 3):
             raise ValueError(f"expected uint8 frames of shape (N, {self.image_size[0]}, "
-                             f"{self.image_size[1]}, {self.channels}), got {batch.dtype} {batch.shape}")
+                             f"{self.image_size[1]}, 3), got {batch.dtype} {batch.shape}")
         if mirror_average:
             batch = np.concatenate([batch, batch[:, :, ::-1]])
         probs = self.run(np.ascontiguousarray(batch))
@@ -119,11 +117,6 @@ class ExportedModel(GridShape):
             half = len(probs) // 2
             probs = (probs[:half] + probs[half:, :, ::-1]) / 2
         return probs[0] if single else probs
-
-
-def input_channels(model_config: dict[str, Any]) -> int:
-    """Channels of one network input: 3 per stacked frame."""
-    return 3 * int(model_config.get("input_frames", 1))
 
 
 def save_model(path: Path, model: TrainedModel) -> None:
@@ -191,7 +184,7 @@ def export_onnx(path: Path, model: TrainedModel) -> None:
     import onnx  # the exporters' own dependencies: only the train stage needs them
 
     # two frames: torch.export specialises a dimension it sees as 1, the batch must stay symbolic
-    example = torch.zeros((2, *model.image_size, input_channels(model.model_config)), dtype=torch.uint8)
+    example = torch.zeros((2, *model.image_size, 3), dtype=torch.uint8)
     with _quiet_onnx_exporter():
         program = torch.onnx.export(
             _cpu_predictor(model), (example,), dynamo=True, input_names=[ONNX_INPUT],
@@ -279,12 +272,10 @@ def _load_onnx(path: Path, threads: int) -> ExportedModel:
     meta = _validated(path, json.loads(text), weights=False)
     inputs, outputs = session.get_inputs(), session.get_outputs()
     height, width = meta["image_size"]
-    channels = input_channels(meta["model_config"])
-    if (len(inputs) != 1 or inputs[0].type != "tensor(uint8)"
-            or inputs[0].shape[1:] != [height, width, channels]
+    if (len(inputs) != 1 or inputs[0].type != "tensor(uint8)" or inputs[0].shape[1:] != [height, width, 3]
             or len(outputs) != 1 or outputs[0].shape[1:] != [meta["positions"], meta["ranges"]]):
         raise SchemaError(path, f"the graph takes {[(i.type, i.shape) for i in inputs]} and gives "
-                          f"{[o.shape for o in outputs]}, not uint8 (N, {height}, {width}, {channels}) -> "
+                          f"{[o.shape for o in outputs]}, not uint8 (N, {height}, {width}, 3) -> "
                           f"(N, {meta['positions']}, {meta['ranges']}) as its metadata says", field="graph")
     name = inputs[0].name
 
@@ -296,8 +287,6 @@ def _load_onnx(path: Path, threads: int) -> ExportedModel:
 
 def _exported(meta: dict[str, Any], run: Callable[[np.ndarray], np.ndarray], runtime: str) -> ExportedModel:
     return ExportedModel(run=run, image_size=tuple(meta["image_size"]),
-                         channels=input_channels(meta["model_config"]),
-                         frame_gap_s=float(meta["model_config"].get("frame_gap_s", 0.0)),
                          distances=np.asarray(meta["distances"]), range_edges=np.asarray(meta["range_edges"]),
                          runtime=runtime)
 

@@ -29,10 +29,8 @@ class Normalize(nn.Module):
         super().__init__()
         self.mean: Tensor  # the buffers' type for mypy; in the class body TorchScript would read it
         self.std: Tensor   # not persistent: stored once, as the model file's `normalization`
-        # one value per input channel
-        self.register_buffer("mean", torch.tensor(mean, dtype=torch.float).view(1, -1, 1, 1),
-                             persistent=False)
-        self.register_buffer("std", torch.tensor(std, dtype=torch.float).view(1, -1, 1, 1), persistent=False)
+        self.register_buffer("mean", torch.tensor(mean, dtype=torch.float).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(std, dtype=torch.float).view(1, 3, 1, 1), persistent=False)
 
     def forward(self, x: Tensor) -> Tensor:
         return (x - self.mean) / self.std
@@ -137,10 +135,9 @@ class ResNet(nn.Module):
                  settings: ResNetSettings) -> None:
         super().__init__()
         self.positions, self.ranges = positions, ranges
-        frames = settings.input_frames  # the earlier view's channels take the frame's statistics
-        self.normalize = Normalize(list(mean) * frames, list(std) * frames)
+        self.normalize = Normalize(mean, std)
         stem = settings.stem_channels
-        self.stem = nn.Sequential(nn.Conv2d(3 * frames, stem, 3, 2, 1, bias=False), nn.BatchNorm2d(stem),
+        self.stem = nn.Sequential(nn.Conv2d(3, stem, 3, 2, 1, bias=False), nn.BatchNorm2d(stem),
                                   nn.ReLU(inplace=True))
         separable = settings.block == "separable"
         blocks: list[nn.Module] = []
@@ -175,8 +172,6 @@ class ResNetSettings:
     head_grid: tuple[int, int]
     dense_units: tuple[int, ...]
     dropout: float
-    input_frames: int = 1      # 2: the frame and the view `frame_gap_s` earlier, stacked as 6 channels
-    frame_gap_s: float = 0.4
 
 
 class ModelBuilder(Protocol):

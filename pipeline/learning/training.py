@@ -141,7 +141,7 @@ def predict_logits(net: nn.Module, frames: Frames, indices: Tensor, batch_size: 
     inference = folded_for_inference(net)
     with torch.inference_mode():
         starts = range(0, len(indices), batch_size)
-        return torch.cat([forward(inference, to_chw_float(frames.inputs(indices[s:s + batch_size])), dtype)
+        return torch.cat([forward(inference, to_chw_float(frames.images[indices[s:s + batch_size]]), dtype)
                           for s in starts])
 
 
